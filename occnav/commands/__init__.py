@@ -1,0 +1,1 @@
+"""One module per `occnav` subcommand; each defines `register(subparsers)`."""

@@ -1,0 +1,76 @@
+"""The planner's input and output: plain numbers and numpy arrays, no occnav types.
+
+The robot in `occnav` fills `ModeCosts` and `ModeLimits` from its energy model; the
+trial fills `PlanRequest` from its world-frame voxel map; the controller tracks
+`PlanResult.waypoints` at `PlanResult.times_s` with the mode of each segment.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+FREE, OCCUPIED, UNKNOWN = 0, 1, -1
+MODES = ("drive", "takeoff", "fly", "land")
+
+
+@dataclass(frozen=True)
+class ModeCosts:
+    """Energy per unit of motion, in joules."""
+
+    drive_j_per_m: float
+    fly_j_per_m: float
+    climb_j_per_m: float      # per metre of ascent, on top of fly_j_per_m
+    takeoff_j: float
+    landing_j: float
+
+
+@dataclass(frozen=True)
+class ModeLimits:
+    drive_speed_mps: float = 1.0
+    drive_accel_mps2: float = 1.0
+    fly_speed_mps: float = 1.5
+    fly_accel_mps2: float = 1.5
+    climb_rate_mps: float = 0.8
+
+
+@dataclass
+class PlanRequest:
+    """A planning query on a world-aligned voxel map.
+
+    `grid` is int8 [X, Y, Z] with FREE / OCCUPIED / UNKNOWN, obstacles only (no ground
+    voxels); voxel (0, 0, 0) has its min corner at `origin` (world frame). Positions are the
+    bottom centre of the robot body; driving means z == ground_z.
+    """
+
+    grid: np.ndarray
+    origin: tuple[float, float, float]
+    voxel_m: float
+    start: tuple[float, float, float]
+    goal: tuple[float, float, float]
+    costs: ModeCosts
+    limits: ModeLimits = field(default_factory=ModeLimits)
+    robot_radius_m: float = 0.3
+    robot_height_m: float = 0.3
+    start_mode: str = "drive"           # "drive" or "fly"
+    time_budget_s: float = 1.0
+    unknown_policy: str = "optimistic"  # unknown space is free ("optimistic") or occupied
+    planner: str | None = None          # None: the measured default
+    seed: int = 0
+    ground_z: float = 0.0
+    ceiling_m: float | None = None      # highest allowed bottom-of-body height; None: top of grid
+    goal_tolerance_m: float = 0.5
+
+
+@dataclass
+class PlanResult:
+    success: bool
+    message: str = ""
+    waypoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # [N, 3] world
+    times_s: np.ndarray = field(default_factory=lambda: np.zeros(0))          # [N], from 0
+    modes: list[str] = field(default_factory=list)                             # [N - 1], one of MODES
+    length_m: float = 0.0
+    time_s: float = 0.0
+    energy_j: float = 0.0
+    planning_time_s: float = 0.0
+    planner: str = ""
