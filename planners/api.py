@@ -60,6 +60,7 @@ class PlanRequest:
     ground_z: float = 0.0
     ceiling_m: float | None = None      # highest allowed bottom-of-body height; None: top of grid
     goal_tolerance_m: float = 0.5
+    max_iterations: int | None = None   # OMPL planner iterations; None: the planner's default
 
 
 @dataclass
@@ -74,3 +75,5 @@ class PlanResult:
     energy_j: float = 0.0
     planning_time_s: float = 0.0
     planner: str = ""
+    speeds_mps: np.ndarray = field(default_factory=lambda: np.zeros(0))      # [N] speed at each waypoint
+    iterations: int = 0                                                        # OMPL planner iterations used

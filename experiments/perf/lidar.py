@@ -1,0 +1,62 @@
+"""LiDAR throughput: rays per second of a 16 x 1800 scan in each world family, 1 and 2 threads.
+
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/perf/lidar.py [--scans 7] [--seed 0]
+
+The sensor stands at each world's start, facing the goal; each figure is the median over
+`--scans` scans of (rays per scan / wall time of `Lidar.scan`), parsing and labelling included.
+`wall-pillars-200` is wall-pillars with 200 pillars (the issue's 200-object target world).
+`noclip` rows switch off the scene-AABB ray clipping to show what it saves.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+import pybullet as p
+
+from occnav.lidar import VLP16, Lidar
+from occnav.world.build import build_world
+from occnav.world.generate import FAMILIES, generate
+
+
+def worlds(seed: int):
+    for family in FAMILIES:
+        yield family, generate(family, seed)
+    yield "wall-pillars-200", generate("wall-pillars", seed, n_pillars=200)
+
+
+def rays_per_s(cid: int, built, lidar: Lidar, pose: np.ndarray, scans: int) -> float:
+    rng = np.random.default_rng(0)
+    times = []
+    for _ in range(scans):
+        t0 = time.perf_counter()
+        lidar.scan(cid, pose, rng, built.body_class)
+        times.append(time.perf_counter() - t0)
+    return lidar.config.n_rays / float(np.median(times))
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scans", type=int, default=7)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    print(f"{'world':18s} {'objects':>7s} {'shapes':24s} {'1 thr':>10s} {'2 thr':>10s} {'2 thr noclip':>13s}")
+    for name, spec in worlds(args.seed):
+        cid = p.connect(p.DIRECT)
+        try:
+            built = build_world(spec, cid)
+            (sx, sy), (gx, gy) = spec.start, spec.goal
+            pose = VLP16.sensor_pose(sx, sy, 0.0, math.atan2(gy - sy, gx - sx))
+            row = [rays_per_s(cid, built, Lidar(VLP16.with_(num_threads=t)), pose, args.scans) for t in (1, 2)]
+            row.append(rays_per_s(cid, built, Lidar(VLP16.with_(num_threads=2, clip_to_scene=False)), pose, args.scans))
+        finally:
+            p.disconnect(cid)
+        shapes = ",".join(f"{s}:{sum(o.shape == s for o in spec.objects)}" for s in ("box", "cylinder", "sphere"))
+        print(f"{name:18s} {len(spec.objects):7d} {shapes:24s} " + " ".join(f"{r / 1e6:9.3f}M" for r in row[:2])
+              + f" {row[2] / 1e6:12.3f}M")
+
+
+if __name__ == "__main__":
+    main()

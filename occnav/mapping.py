@@ -1,0 +1,270 @@
+"""The robot's world-frame voxel map: observed free / occupied / unknown plus a predicted layer.
+
+Observed layer (log-odds, per voxel, float32):
+    Each scan is inserted the way OctoMap's `computeUpdate` does it: every ray is sampled at
+    half-voxel steps from the sensor to its return (or, for rays without a return, to the
+    LiDAR's max range, clipped to the map box); the set of voxels the scan traversed gets ONE
+    miss update (`miss_log_odds`) and the set of voxels holding a return gets ONE hit update
+    (`hit_log_odds`); a voxel in both sets in the same scan counts as a hit (occupied wins
+    within a scan). Log-odds are clamped to [`min_log_odds`, `max_log_odds`] so that the map
+    can change its mind in a few scans. `carve_stride` k > 1 carves free space along every
+    k-th ray only (the offset rotates scan by scan, so k consecutive scans cover all rays;
+    returns are always inserted): a k-fold cheaper update. A voxel is OCCUPIED when its log-odds > 0, FREE when it
+    has been observed and is not occupied, UNKNOWN when no ray ever touched it.
+    Ground: returns below `ground_z_m` (world z) are the ground, not obstacles (flat ground at
+    z = 0 is assumed, as by the planner): their voxel is observed but never occupied, so the
+    planner map holds obstacles only.
+
+Predicted layer (bool): voxels the perception module says are occupied, transformed from its
+local grid into the world map. The policy (`MapConfig`):
+    - `prediction_policy="replace"` (default, AGRNav): each perception cycle replaces the
+      previous prediction (predictions are not accumulated); "accumulate" ORs them.
+    - `observed_wins=True` (default): a voxel the robot has observed keeps its observed state;
+      predictions only fill UNKNOWN voxels. False lets a prediction override observed free
+      space (what AGRNav's planner map effectively does).
+    - `predicted_exclude_classes`: classes never added as obstacles (by default the drivable
+      ground classes road, parking, sidewalk, other-ground, terrain); predictions below
+      `ground_z_m` are dropped too (the planner assumes flat ground).
+
+Local input grid for perception (`local_input`): by default the occupancy of the CURRENT
+scan's returns in the local nav grid (`occnav.grid.NAV_GRID`, the robot's footprint frame),
+ground returns included: that is what a SemanticKITTI-style single-scan input is, and what
+the networks were trained on. `input_mode="accumulated"` instead resamples every observed
+occupied (and ground) voxel of the world map into the local grid.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from occnav.errors import ConfigError
+from occnav.grid import NAV_GRID, GridSpec, pose_matrix, transform_points
+from occrwkv.data.labels import CLASS_ID
+from planners.api import FREE, OCCUPIED, UNKNOWN
+
+GROUND_CLASSES = tuple(CLASS_ID[n] for n in ("road", "parking", "sidewalk", "other-ground", "terrain"))
+
+
+@dataclass(frozen=True)
+class MapConfig:
+    voxel_m: float = 0.2
+    floor_m: float = -0.1            # bottom of layer 0 (the ground layer)
+    ceiling_m: float = 3.1
+    ground_z_m: float = 0.1          # world z below which a return is ground
+    hit_log_odds: float = 0.85       # OctoMap's defaults (p_hit 0.7, p_miss 0.4)
+    miss_log_odds: float = -0.4
+    min_log_odds: float = -2.0
+    max_log_odds: float = 3.5
+    step_fraction: float = 0.5       # ray sample step as a fraction of voxel_m
+    free_range_m: float | None = None  # carve free space only this far along each ray (None: all)
+    carve_misses: bool = True        # rays without a return carve free space up to max range
+    carve_stride: int = 1            # carve free space along every k-th ray, offset rotating per scan
+    prediction_policy: str = "replace"  # "replace" (AGRNav) or "accumulate"
+    observed_wins: bool = True
+    predicted_exclude_classes: tuple[int, ...] = GROUND_CLASSES
+    input_mode: str = "scan"         # "scan" (single scan, as in training) or "accumulated"
+
+    def __post_init__(self):
+        if self.prediction_policy not in ("replace", "accumulate"):
+            raise ConfigError(None, "map.prediction_policy", f"must be replace or accumulate, got {self.prediction_policy!r}")
+        if self.input_mode not in ("scan", "accumulated"):
+            raise ConfigError(None, "map.input_mode", f"must be scan or accumulated, got {self.input_mode!r}")
+        if self.carve_stride < 1:
+            raise ConfigError(None, "map.carve_stride", "must be >= 1")
+        if self.voxel_m <= 0 or not 0 < self.step_fraction <= 1:
+            raise ConfigError(None, "map.voxel_m", "voxel_m must be > 0 and step_fraction in (0, 1]")
+
+    @classmethod
+    def from_dict(cls, data: dict | None, file: str | None = None) -> "MapConfig":
+        data = dict(data or {})
+        known = {f.name for f in fields(cls)}
+        for key in data:
+            if key not in known:
+                raise ConfigError(file, f"map.{key}", "unknown field")
+        if "predicted_exclude_classes" in data:
+            data["predicted_exclude_classes"] = tuple(int(c) for c in data["predicted_exclude_classes"])
+        try:
+            return cls(**data)
+        except ConfigError as err:
+            raise ConfigError(file, err.field, err.message) from None
+        except TypeError as err:
+            raise ConfigError(file, "map", str(err)) from None
+
+
+def grid_pose_of(sensor_pose: np.ndarray) -> tuple[float, float, float, float]:
+    """Footprint-frame pose (x, y, 0, yaw) of the local grid below a sensor (world <- sensor)."""
+    yaw = math.atan2(sensor_pose[1, 0], sensor_pose[0, 0])
+    return float(sensor_pose[0, 3]), float(sensor_pose[1, 3]), 0.0, yaw
+
+
+class VoxelMap:
+    """World-aligned map over `bounds` = (x_min, y_min, x_max, y_max); arrays [x][y][z]."""
+
+    def __init__(self, bounds, config: MapConfig = MapConfig()):
+        self.config = c = config
+        x0, y0, x1, y1 = (float(b) for b in bounds)
+        nx, ny = math.ceil((x1 - x0) / c.voxel_m - 1e-9), math.ceil((y1 - y0) / c.voxel_m - 1e-9)
+        nz = math.ceil((c.ceiling_m - c.floor_m) / c.voxel_m - 1e-9)
+        self.grid = GridSpec(lims=((x0, x0 + nx * c.voxel_m), (y0, y0 + ny * c.voxel_m),
+                                   (c.floor_m, c.floor_m + nz * c.voxel_m)), voxel_m=c.voxel_m)
+        self.dims = (nx, ny, nz)
+        self.log_odds = np.zeros(self.dims, dtype=np.float32)
+        self.observed = np.zeros(self.dims, dtype=bool)
+        self.ground = np.zeros(self.dims, dtype=bool)      # observed ground returns
+        self.predicted = np.zeros(self.dims, dtype=bool)
+        self._box_lo = self.grid.origin
+        self._box_hi = self.grid.origin + np.array(self.dims) * c.voxel_m
+        self.n_scans = 0
+
+    # ---- observed layer -------------------------------------------------------------
+    @property
+    def occupied(self) -> np.ndarray:
+        return self.log_odds > 0
+
+    def _flat(self, xyz: np.ndarray) -> np.ndarray:
+        """Flat indices of world points inside the map (outside ones dropped)."""
+        idx, inside = self.grid.index(xyz)
+        idx = idx[inside]
+        return np.ravel_multi_index((idx[:, 0], idx[:, 1], idx[:, 2]), self.dims)
+
+    def _ray_exit_t(self, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        """Distance along each unit ray until it leaves the map box (slab method)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / dirs
+            t_lo = (self._box_lo - origin) * inv
+            t_hi = (self._box_hi - origin) * inv
+        t_far = np.nanmin(np.maximum(t_lo, t_hi), axis=1)
+        return np.maximum(t_far, 0.0)
+
+    def _traversed(self, origin: np.ndarray, dirs: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+        """Flat indices of voxels sampled along rays origin + t * dirs, 0 < t < length."""
+        step = self.config.step_fraction * self.config.voxel_m
+        n = np.maximum(np.floor(lengths / step).astype(np.int64), 0)
+        total = int(n.sum())
+        if total == 0:
+            return np.zeros(0, dtype=np.int64)
+        ray = np.repeat(np.arange(len(n), dtype=np.int32), n)
+        starts = np.repeat(np.cumsum(n) - n, n)
+        # sample distances in voxel units, then per-axis voxel coordinates in float32
+        t = (np.arange(total, dtype=np.int64) - starts).astype(np.float32)
+        t += np.float32(0.5)
+        t *= np.float32(step / self.config.voxel_m)
+        o = ((origin - self._box_lo) / self.config.voxel_m).astype(np.float32)
+        flat = np.zeros(total, dtype=np.int64)
+        inside = np.ones(total, dtype=bool)
+        for a, size in enumerate(self.dims):
+            c = dirs[:, a].astype(np.float32)[ray]
+            c *= t
+            c += o[a]
+            ia = np.floor(c).astype(np.int64)
+            inside &= (ia >= 0) & (ia < size)
+            flat = flat * size + ia
+        return flat[inside]
+
+    def update(self, scan) -> None:
+        """Insert one `occnav.lidar.Scan` (points in the sensor frame, pose world <- sensor)."""
+        c = self.config
+        T = np.asarray(scan.pose, dtype=np.float64)
+        origin = T[:3, 3]
+        pts_s = np.asarray(scan.points, dtype=np.float64)[:, :3]
+        hits_w = transform_points(T, pts_s)
+        rng = np.linalg.norm(pts_s, axis=1)
+        ok = rng > 1e-6
+        dirs = (pts_s[ok] / rng[ok, None]) @ T[:3, :3].T
+        lengths = np.minimum(rng[ok], self._ray_exit_t(origin, dirs))
+        if c.free_range_m is not None:
+            lengths = np.minimum(lengths, c.free_range_m)
+        # stop half a voxel short of the return so the return's own voxel is not carved
+        k, off = c.carve_stride, self.n_scans % c.carve_stride
+        self.n_scans += 1
+        free_parts = [self._traversed(origin, dirs[off::k], np.maximum(lengths[off::k] - 0.5 * c.voxel_m, 0.0))]
+        miss = np.asarray(getattr(scan, "miss_dirs", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)[off::k]
+        if c.carve_misses and len(miss):
+            mdirs = miss @ T[:3, :3].T
+            mlen = np.minimum(float(scan.max_range_m), self._ray_exit_t(origin, mdirs))
+            if c.free_range_m is not None:
+                mlen = np.minimum(mlen, c.free_range_m)
+            free_parts.append(self._traversed(origin, mdirs, mlen))
+        is_ground = hits_w[:, 2] < c.ground_z_m
+        n_vox = self.log_odds.size
+        free = np.zeros(n_vox, dtype=bool)
+        free[np.concatenate(free_parts)] = True
+        hit = np.zeros(n_vox, dtype=bool)
+        hit[self._flat(hits_w[~is_ground])] = True
+        ground = np.zeros(n_vox, dtype=bool)
+        ground[self._flat(hits_w[is_ground])] = True
+        free &= ~hit
+        lo = self.log_odds.reshape(-1)
+        lo[free] = np.maximum(lo[free] + c.miss_log_odds, c.min_log_odds)
+        lo[hit] = np.minimum(lo[hit] + c.hit_log_odds, c.max_log_odds)
+        obs = self.observed.reshape(-1)
+        obs |= free | hit | ground
+        self.ground.reshape(-1)[ground] = True
+
+    # ---- predicted layer ------------------------------------------------------------
+    def insert_prediction(self, labels: np.ndarray, grid: GridSpec = NAV_GRID, pose=(0.0, 0.0, 0.0, 0.0)) -> int:
+        """Add a local semantic grid (labels [X,Y,Z], grid frame at `pose`) to the predicted layer.
+
+        Returns the number of world voxels predicted occupied after the insertion.
+        """
+        c = self.config
+        if c.prediction_policy == "replace":
+            self.predicted[:] = False
+        labels = np.asarray(labels)
+        keep = labels > 0
+        if c.predicted_exclude_classes:
+            keep &= ~np.isin(labels, np.asarray(c.predicted_exclude_classes))
+        idx = np.argwhere(keep)
+        if len(idx):
+            centres = grid.origin + (idx + 0.5) * grid.voxel_m
+            world = transform_points(pose_matrix(*pose), centres)
+            world = world[world[:, 2] >= c.ground_z_m]
+            self.predicted.reshape(-1)[self._flat(world)] = True
+        return int(self.predicted.sum())
+
+    def clear_prediction(self) -> None:
+        self.predicted[:] = False
+
+    # ---- outputs --------------------------------------------------------------------
+    def planner_grid(self, unknown_policy: str = "keep") -> tuple[np.ndarray, tuple[float, float, float], float]:
+        """int8 [X,Y,Z] FREE/OCCUPIED/UNKNOWN for `planners.PlanRequest`, its origin and voxel_m.
+
+        `unknown_policy`: "keep" leaves UNKNOWN for the planner's own policy; "free" or
+        "occupied" resolve it here.
+        """
+        g = np.full(self.dims, UNKNOWN, dtype=np.int8)
+        g[self.observed] = FREE
+        g[self.occupied] = OCCUPIED
+        pred = self.predicted & ~self.observed if self.config.observed_wins else self.predicted
+        g[pred] = OCCUPIED
+        if unknown_policy == "free":
+            g[g == UNKNOWN] = FREE
+        elif unknown_policy == "occupied":
+            g[g == UNKNOWN] = OCCUPIED
+        elif unknown_policy != "keep":
+            raise ConfigError(None, "unknown_policy", f"must be keep, free or occupied, got {unknown_policy!r}")
+        return g, tuple(float(v) for v in self.grid.origin), self.config.voxel_m
+
+    def local_input(self, scan, grid: GridSpec = NAV_GRID) -> tuple[np.ndarray, np.ndarray, tuple]:
+        """Perception input in the local grid below the sensor.
+
+        Returns (points_grid [N,4] float32 in the grid frame, occupancy bool [X,Y,Z], grid pose).
+        """
+        T = np.asarray(scan.pose, dtype=np.float64)
+        pose = grid_pose_of(T)
+        h = T[2, 3]  # sensor height above the grid origin (flat ground at z = 0)
+        pts = np.asarray(scan.points, dtype=np.float32).copy()
+        pts[:, 2] += np.float32(h)
+        occ = np.zeros(grid.dims, dtype=bool)
+        if self.config.input_mode == "scan":
+            idx, inside = grid.index(pts[:, :3])
+        else:
+            src = np.argwhere(self.occupied | self.ground)
+            world = self.grid.origin + (src + 0.5) * self.config.voxel_m
+            local = transform_points(np.linalg.inv(pose_matrix(*pose)), world)
+            idx, inside = grid.index(local)
+        idx = idx[inside]
+        occ[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+        return pts, occ, pose

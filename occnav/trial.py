@@ -1,0 +1,444 @@
+"""One navigation trial: sense -> map -> perceive -> plan -> track, in sim time, with its metrics.
+
+Loop (fixed control steps of `control_dt_s`, sim time):
+    - every 1 / lidar_rate_hz: a LiDAR scan from the robot's sensor pose, inserted in the map;
+    - every perception_period_s: the perception module completes the local grid of the latest
+      scan; its prediction replaces the map's predicted layer (`occnav.mapping`); predicted
+      voxels within `prediction_clear_radius_m` of the robot are dropped (AGRNav only marks
+      predictions outside the robot radius), so a hallucination never swallows the start;
+    - replan every replan_period_s, when the map changed and the rest of the current path is
+      no longer valid on it, or when the path ended short of the goal; on a planning failure
+      the robot keeps a still-valid path or holds, and retries after `retry_s`;
+      `max_planning_failures` consecutive failures end the trial;
+    - the robot's kinematic controller (`occnav.robot`) tracks the path and books energy and
+      time per mode; pybullet contact checks flag collisions.
+Ends on success (within goal_tolerance_m of the goal), a collision, the sim-time limit, or
+repeated planning failure. Movement time is sim time, so a trial is deterministic in
+(world, perception, seed, config); wall-clock latencies are measured and reported but only
+act on the robot in `latency_mode`, where a perception or planning output takes effect
+`measured run time` of sim time after its input.
+
+Minimum clearance: from the world's ground-truth grid (`world_grid`, obstacles = non-ground
+voxels above layer 0), a Euclidean distance transform; per control step, the distance from
+the voxel of the body's centre to the nearest obstacle voxel centre, minus the robot radius
+and half a voxel. It is voxel-accurate (+-0.1 m at 0.2 m voxels).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+
+import numpy as np
+
+from occnav.errors import ConfigError
+from occnav.mapping import GROUND_CLASSES, MapConfig, VoxelMap
+
+TRAJ_COLUMNS = ("t_s", "x_m", "y_m", "z_m", "yaw_rad", "mode")
+MODE_CODE = {"drive": 0, "takeoff": 1, "fly": 2, "land": 3}
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    lidar: str = "VLP16"                 # preset in occnav.lidar
+    lidar_h_res: int | None = None       # override the preset's azimuth steps (coarser = faster)
+    lidar_range_m: float | None = None   # override the preset's max range
+    lidar_noise_std_m: float = 0.0
+    lidar_threads: int = 1               # pybullet rayTestBatch threads (1 inside a pool)
+    lidar_rate_hz: float = 10.0
+    # Perception input: a scan at the preset's full azimuth resolution over the half revolution
+    # facing the grid (what `occnav dataset` trains on), cast at each perception tick for
+    # modules that read their input; True: the regular mapping scan instead.
+    perception_uses_map_scan: bool = False
+    perception_period_s: float = 0.5
+    replan_period_s: float = 1.0
+    control_dt_s: float = 0.05
+    goal_tolerance_m: float = 0.5
+    time_limit_s: float = 120.0
+    max_planning_failures: int = 5
+    retry_s: float = 0.2
+    planner: str | None = None           # None: the planners package's measured default
+    planner_time_budget_s: float = 1.0
+    planner_iterations: int | None = None
+    unknown_policy: str = "optimistic"
+    flight_ceiling_m: float = 2.6        # highest bottom-of-body height the planner may use
+    prediction_clear_radius_m: float = 0.6
+    latency_mode: bool = False
+    robot: str | None = None             # robot YAML; None: occnav/configs/robot.yaml
+    map: MapConfig = field(default_factory=MapConfig)
+    trajectory_dt_s: float = 0.5         # decimation of the trajectory kept in the row
+
+    def __post_init__(self):
+        positive = ("lidar_rate_hz", "perception_period_s", "replan_period_s", "control_dt_s", "goal_tolerance_m",
+                    "time_limit_s", "planner_time_budget_s", "retry_s", "trajectory_dt_s", "flight_ceiling_m")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ConfigError(None, f"trial.{name}", f"must be > 0, got {getattr(self, name)!r}")
+        if self.max_planning_failures < 1:
+            raise ConfigError(None, "trial.max_planning_failures", "must be >= 1")
+        if self.unknown_policy not in ("optimistic", "pessimistic"):
+            raise ConfigError(None, "trial.unknown_policy", "must be optimistic or pessimistic")
+
+    @classmethod
+    def from_dict(cls, data: dict | None, file: str | None = None) -> "TrialConfig":
+        data = dict(data or {})
+        known = {f.name: f for f in fields(cls)}
+        for key in data:
+            if key not in known:
+                raise ConfigError(file, f"trial.{key}", "unknown field")
+        if isinstance(data.get("map"), dict) or data.get("map") is None:
+            data["map"] = MapConfig.from_dict(data.get("map"), file)
+        try:
+            return cls(**data)
+        except ConfigError as err:
+            raise ConfigError(file, err.field, err.message) from None
+        except TypeError as err:
+            raise ConfigError(file, "trial", str(err)) from None
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> "TrialConfig":
+        import yaml
+
+        try:
+            data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
+        except OSError as err:
+            raise ConfigError(str(path), None, f"cannot read: {err.strerror}") from None
+        except yaml.YAMLError as err:
+            raise ConfigError(str(path), None, f"malformed YAML: {str(err).splitlines()[0]}") from None
+        if not isinstance(data, dict):
+            raise ConfigError(str(path), None, "must be a mapping")
+        return cls.from_dict(data.get("trial", data), str(path))
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["map"]["predicted_exclude_classes"] = list(d["map"]["predicted_exclude_classes"])
+        return d
+
+    def lidar_config(self):
+        import occnav.lidar as lidar
+
+        base = getattr(lidar, self.lidar.upper(), None)
+        if not isinstance(base, lidar.LidarConfig):
+            raise ConfigError(None, "trial.lidar", f"unknown LiDAR preset {self.lidar!r} (VLP16, HDL64)")
+        changes = {"num_threads": self.lidar_threads, "range_noise_std_m": self.lidar_noise_std_m}
+        if self.lidar_h_res:
+            changes["h_res"] = int(self.lidar_h_res)
+        if self.lidar_range_m:
+            changes["range_m"] = (base.range_m[0], float(self.lidar_range_m))
+        return replace(base, **changes)
+
+
+def resolve_world(world):
+    """A WorldSpec from a spec, a world file path, or "family:seed" (generated)."""
+    from occnav.world.spec import WorldSpec, load_world
+
+    if isinstance(world, WorldSpec):
+        return world
+    s = str(world)
+    if ":" in s and not Path(s).exists():
+        from occnav.world.generate import FAMILIES, generate
+
+        fam, _, seed = s.rpartition(":")
+        if fam not in FAMILIES or not seed.lstrip("-").isdigit():
+            raise ConfigError(s, "world", f"not a world file or 'family:seed' (families: {', '.join(FAMILIES)})")
+        return generate(fam, int(seed))
+    return load_world(s)
+
+
+@dataclass
+class TrialResult:
+    row: dict                     # flat, JSON-able metrics (+ a decimated trajectory)
+    trajectory: np.ndarray        # [T, 6] TRAJ_COLUMNS, every control step
+    voxel_map: VoxelMap           # the final map (observed + last prediction)
+    spec: object                  # the WorldSpec
+
+
+class _Clearance:
+    """Distance from a body centre to the nearest ground-truth obstacle voxel."""
+
+    def __init__(self, spec, voxel_m: float, radius_m: float, height_m: float):
+        from scipy import ndimage
+
+        from occnav.world.voxelize import world_grid
+
+        labels, self.grid = world_grid(spec, voxel_m)
+        obst = (labels > 0) & ~np.isin(labels, GROUND_CLASSES)
+        obst[:, :, 0] = False
+        self.dist = (ndimage.distance_transform_edt(~obst, sampling=voxel_m) if obst.any()
+                     else np.full(obst.shape, np.inf))
+        self.offset = radius_m + voxel_m / 2
+        self.half_h = height_m / 2
+
+    def min_clearance(self, xyz: np.ndarray) -> float:
+        c = np.asarray(xyz, dtype=np.float64).copy()
+        c[:, 2] += self.half_h
+        idx, inside = self.grid.index(c)
+        idx = np.clip(idx, 0, np.array(self.dist.shape) - 1)
+        d = self.dist[idx[:, 0], idx[:, 1], idx[:, 2]]
+        return float(d.min() - self.offset) if len(d) else math.nan
+
+
+def simulate(world, perception="none", seed: int = 0, config: TrialConfig = TrialConfig(),
+             checkpoint: str | None = None) -> TrialResult:
+    import pybullet as p
+
+    from occnav.lidar import Lidar
+    from occnav.perception import PerceptionModule, get_module
+    from occnav.robot import AIRBORNE, Robot, load_robot_config
+    from occnav.world.build import build_world
+    from planners import PlanRequest, PlanResult
+    from planners.core import path_is_valid, plan
+    from planners.grid import InflatedGrid
+
+    cfg = config
+    spec = resolve_world(world)
+    module = perception if isinstance(perception, PerceptionModule) or hasattr(perception, "complete") \
+        else get_module(str(perception), checkpoint)
+    module_name = getattr(module, "name", str(perception)) if not isinstance(perception, str) else perception
+    module.reset(spec)
+    rng = np.random.default_rng(seed)
+    robot_cfg = load_robot_config(cfg.robot)
+    costs, limits = robot_cfg.planner_costs(), robot_cfg.planner_limits()
+    lidar = Lidar(cfg.lidar_config())
+    perc_lidar = Lidar(replace(cfg.lidar_config(), h_res=getattr(__import__("occnav.lidar").lidar, cfg.lidar.upper()).h_res))
+    perc_lidar.directions = perc_lidar.directions[perc_lidar.directions[:, 0] >= -1e-9]
+    uses_input = getattr(module, "uses_input", True) and not cfg.perception_uses_map_scan
+    vmap = VoxelMap(spec.bounds, cfg.map)
+    clearance = _Clearance(spec, cfg.map.voxel_m, robot_cfg.radius_m, robot_cfg.height_m)
+    goal = np.array([spec.goal[0], spec.goal[1], 0.0])
+    start = np.array([spec.start[0], spec.start[1], 0.0])
+    yaw0 = math.atan2(goal[1] - start[1], goal[0] - start[0])
+
+    client = p.connect(p.DIRECT)
+    try:
+        built = build_world(spec, client)
+        ground_ids = {built.ground_id} | {bid for bid, obj in zip(built.object_ids, spec.objects) if obj.ground_like}
+        robot = Robot(client, robot_cfg, cfg.control_dt_s, ground_ids=ground_ids, position=start, yaw=yaw0)
+
+        dt = cfg.control_dt_s
+        eps = 1e-9
+        t = 0.0
+        next_scan = next_perc = next_plan = 0.0
+        scan = None
+        path: PlanResult | None = None
+        path_t0 = 0.0
+        inflated = None            # InflatedGrid of the current map, rebuilt when it changes
+        map_changed = False
+        failures = 0
+        replans = plan_failures = 0
+        plan_lat: list[float] = []
+        perc_lat: list[float] = []
+        pending_pred = None        # latency mode: (apply_at_s, labels, pose)
+        pending_path = None        # latency mode: (apply_at_s, PlanResult)
+        status, error = "timeout", None
+        traj = []
+        n_steps = int(math.ceil(cfg.time_limit_s / dt - 1e-9))
+
+        def request(pos, mode):
+            grid, origin, voxel = vmap.planner_grid("keep")
+            return PlanRequest(grid=grid, origin=origin, voxel_m=voxel, start=tuple(float(v) for v in pos),
+                               goal=tuple(goal), costs=costs, limits=limits, robot_radius_m=robot_cfg.radius_m,
+                               robot_height_m=robot_cfg.height_m, start_mode=mode,
+                               time_budget_s=cfg.planner_time_budget_s, unknown_policy=cfg.unknown_policy,
+                               planner=cfg.planner, seed=int(seed) * 1000 + replans + plan_failures,
+                               ceiling_m=cfg.flight_ceiling_m, goal_tolerance_m=cfg.goal_tolerance_m,
+                               max_iterations=cfg.planner_iterations)
+
+        def adopt(new_path):
+            nonlocal path, path_t0
+            path, path_t0 = new_path, t
+            robot.set_path(new_path)
+
+        def hold():
+            pos = robot.state.position.copy()
+            robot.set_path(PlanResult(success=True, waypoints=pos[None, :], times_s=np.zeros(1), modes=[]))
+
+        for _ in range(n_steps):
+            s = robot.state
+            # ---- sense and map
+            if t >= next_scan - eps:
+                scan = lidar.scan(client, robot.sensor_pose(lidar.config), rng, built.body_class,
+                                  exclude_ids=(robot.body_id,))
+                vmap.update(scan)
+                map_changed = True
+                next_scan += 1.0 / cfg.lidar_rate_hz
+            # ---- perceive
+            if scan is not None and t >= next_perc - eps:
+                pscan = (perc_lidar.scan(client, robot.sensor_pose(perc_lidar.config), rng, built.body_class,
+                                         exclude_ids=(robot.body_id,)) if uses_input else scan)
+                pts, occ, gpose = vmap.local_input(pscan, module.grid)
+                t0 = time.perf_counter()
+                comp = module.complete(pscan, occ, pts, gpose)
+                perc_lat.append(time.perf_counter() - t0)
+                if cfg.latency_mode:
+                    pending_pred = (t + perc_lat[-1], comp.labels, gpose)
+                else:
+                    vmap.insert_prediction(comp.labels, module.grid, gpose)
+                    _clear_near(vmap, s.position, cfg.prediction_clear_radius_m)
+                    map_changed = True
+                next_perc += cfg.perception_period_s
+            if pending_pred is not None and t >= pending_pred[0] - eps:
+                vmap.insert_prediction(pending_pred[1], module.grid, pending_pred[2])
+                _clear_near(vmap, s.position, cfg.prediction_clear_radius_m)
+                pending_pred, map_changed = None, True
+            if pending_path is not None and t >= pending_path[0] - eps:
+                adopt(pending_path[1])
+                pending_path = None
+            # ---- replan
+            mode = "fly" if s.mode in AIRBORNE else "drive"
+            fresh = map_changed or inflated is None
+            if fresh:
+                inflated = InflatedGrid.from_request(request(s.position, mode))
+                map_changed = False
+            need = t >= next_plan - eps or (path is not None and robot.controller.path_done)
+            if not need and path is not None and fresh and pending_path is None:
+                need = not path_is_valid(path, inflated, t - path_t0)
+            if need and pending_path is None:
+                req = request(s.position, mode)
+                res = plan(req, grid=inflated)
+                plan_lat.append(res.planning_time_s)
+                if res.success:
+                    replans += 1
+                    failures = 0
+                    next_plan = t + cfg.replan_period_s
+                    if cfg.latency_mode:
+                        pending_path = (t + res.planning_time_s, res)
+                    else:
+                        adopt(res)
+                else:
+                    plan_failures += 1
+                    failures += 1
+                    next_plan = t + cfg.retry_s
+                    if path is not None and not path_is_valid(path, inflated, t - path_t0):
+                        path = None
+                        hold()
+                    elif path is None:
+                        hold()
+                    if failures >= cfg.max_planning_failures:
+                        status, error = "planning_failure", res.message
+                        break
+            # ---- act
+            s = robot.step()
+            t = s.time_s
+            traj.append((t, *s.position, s.yaw, MODE_CODE.get(s.mode, 0)))
+            if s.collided:
+                status = "collision"
+                break
+            if np.linalg.norm(s.position - goal) <= cfg.goal_tolerance_m and s.mode == "drive":
+                status = "success"
+                break
+    finally:
+        p.disconnect(client)
+
+    s = robot.state
+    traj_a = np.asarray(traj, dtype=np.float64).reshape(-1, len(TRAJ_COLUMNS))
+    flying = np.isin(traj_a[:, 5], [MODE_CODE[m] for m in AIRBORNE])
+    takeoffs = int(np.sum(flying[1:] & ~flying[:-1]) + (flying[0] if len(flying) else 0))
+    fly_time = float(sum(s.time_by_mode_s[m] for m in AIRBORNE))
+    move_t = float(s.time_s)
+    keep = _decimate(traj_a[:, 0], cfg.trajectory_dt_s)
+    row = {
+        "world": str(world) if not hasattr(world, "name") else getattr(world, "name"),
+        "world_name": spec.name, "family": getattr(spec, "family", None), "perception": module_name,
+        "seed": int(seed), "planner": cfg.planner or "default",
+        "success": status == "success", "status": status, "error": error,
+        "movement_time_s": move_t, "energy_j": s.total_energy_j,
+        **{f"energy_{m}_j": float(v) for m, v in s.energy_j.items()},
+        "path_length_m": s.total_distance_m, "fly_time_s": fly_time,
+        "fly_fraction": fly_time / move_t if move_t > 0 else 0.0, "takeoffs": takeoffs,
+        "replans": replans, "plan_failures": plan_failures,
+        "plan_latency_mean_s": float(np.mean(plan_lat)) if plan_lat else None,
+        "plan_latency_max_s": float(np.max(plan_lat)) if plan_lat else None,
+        "perception_latency_mean_s": float(np.mean(perc_lat)) if perc_lat else None,
+        "perception_latency_max_s": float(np.max(perc_lat)) if perc_lat else None,
+        "perception_calls": len(perc_lat),
+        "collisions": int(len(s.collision_ids)) if s.collided else 0,
+        "min_clearance_m": clearance.min_clearance(traj_a[:, 1:4]) if len(traj_a) else None,
+        "goal_distance_m": float(np.linalg.norm(s.position - goal)),
+        "trajectory": np.round(np.column_stack([traj_a[keep, :4], flying[keep]]), 3).tolist(),
+    }
+    return TrialResult(row=row, trajectory=traj_a, voxel_map=vmap, spec=spec)
+
+
+def _decimate(t: np.ndarray, step_s: float) -> np.ndarray:
+    if len(t) == 0:
+        return np.zeros(0, dtype=np.int64)
+    bins = np.floor(t / step_s + 1e-9)
+    keep = np.flatnonzero(np.r_[True, bins[1:] != bins[:-1]])
+    return np.unique(np.r_[keep, len(t) - 1])
+
+
+def _clear_near(vmap: VoxelMap, position, radius_m: float) -> None:
+    """Drop predicted voxels whose horizontal distance to the robot is under radius_m."""
+    if radius_m <= 0:
+        return
+    g = vmap.grid
+    lo = np.floor((np.asarray(position[:2]) - radius_m - g.origin[:2]) / g.voxel_m).astype(int)
+    hi = np.ceil((np.asarray(position[:2]) + radius_m - g.origin[:2]) / g.voxel_m).astype(int)
+    lo, hi = np.maximum(lo, 0), np.minimum(hi, vmap.dims[:2])
+    if np.any(hi <= lo):
+        return
+    xs = g.origin[0] + (np.arange(lo[0], hi[0]) + 0.5) * g.voxel_m
+    ys = g.origin[1] + (np.arange(lo[1], hi[1]) + 0.5) * g.voxel_m
+    near = (xs[:, None] - position[0]) ** 2 + (ys[None, :] - position[1]) ** 2 < radius_m ** 2
+    vmap.predicted[lo[0]:hi[0], lo[1]:hi[1], :] &= ~near[:, :, None]
+
+
+def run_trial(world, perception="none", seed: int = 0, config: TrialConfig = TrialConfig(),
+              checkpoint: str | None = None) -> dict:
+    """The flat JSON-able row of one trial (see `simulate` for the trajectory and map)."""
+    return simulate(world, perception, seed, config, checkpoint).row
+
+
+# ---- outputs of `occnav trial` -----------------------------------------------------------
+def write_trial_outputs(result: TrialResult, out: str | Path) -> None:
+    import json
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    row = {k: v for k, v in result.row.items() if k != "trajectory"}
+    (out / "metrics.json").write_text(json.dumps(row, indent=2) + "\n", encoding="utf-8")
+    inv = {v: k for k, v in MODE_CODE.items()}
+    with open(out / "trajectory.csv", "w", encoding="utf-8") as fh:
+        fh.write(",".join(TRAJ_COLUMNS) + "\n")
+        for r in result.trajectory:
+            fh.write(f"{r[0]:.3f},{r[1]:.4f},{r[2]:.4f},{r[3]:.4f},{r[4]:.4f},{inv.get(int(r[5]), 'drive')}\n")
+    plot_trial(result, out / "trajectory.png")
+
+
+def plot_trial(result: TrialResult, path: str | Path) -> None:
+    """Top view: the world, observed obstacle voxels (grey), the last prediction (orange,
+    where not observed), driven (blue) and flown (red, dashed) segments, start and goal."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from occnav.report import draw_trajectory
+    from occnav.world.render import draw_world
+
+    m = result.voxel_map
+    fig, ax = plt.subplots(figsize=(7, 7))
+    draw_world(ax, result.spec, legend=False)
+    occ = m.occupied.any(axis=2)
+    pred = (m.predicted & ~m.observed).any(axis=2) & ~occ
+    x0, x1 = m.grid.lims[0]
+    y0, y1 = m.grid.lims[1]
+    over = np.zeros(occ.shape + (4,))
+    over[occ] = (0.2, 0.2, 0.2, 0.55)
+    over[pred] = (1.0, 0.55, 0.0, 0.55)
+    ax.imshow(np.transpose(over, (1, 0, 2)), origin="lower", extent=(x0, x1, y0, y1), interpolation="nearest")
+    tr = result.trajectory
+    flying = np.isin(tr[:, 5], [1, 2, 3]).astype(float)
+    draw_trajectory(ax, np.column_stack([tr[:, :4], flying]))
+    ax.plot(*result.spec.start, "go", ms=8)
+    ax.plot(*result.spec.goal, "r*", ms=12)
+    r = result.row
+    ax.set_title(f"{r['world_name']} / {r['perception']} / seed {r['seed']}: {r['status']}, "
+                 f"{r['movement_time_s']:.1f} s, {r['energy_j']:.0f} J", fontsize=9)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

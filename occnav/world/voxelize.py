@@ -1,0 +1,133 @@
+"""Ground-truth voxelizer: the class of every voxel of a grid placed anywhere in a world.
+
+Rules (exact, so that tests can count voxels):
+- A voxel takes an object's class when its *centre* lies inside the primitive or on its surface
+  (1e-6 m tolerance). Later objects overwrite earlier ones.
+- The ground plane is infinite: every voxel whose lower face is below world z = 0 gets
+  `spec.ground` (in `NAV_GRID` posed at z = 0 that is layer 0, spanning -0.1..0.1 m).
+- Ground-like objects (top <= 0.1 m: sidewalks, terrain patches) are too thin to contain a voxel
+  centre, so they use *overlap* in z instead: a voxel whose centre is inside their footprint and
+  whose z interval overlaps theirs takes their class. They are painted right after the ground
+  and before all other objects, so a car parked on a sidewalk keeps its class in layer 0.
+- Objects win over the ground.
+
+Speed: objects are culled against the grid by their grid-frame bounding boxes (all at once),
+and each survivor is evaluated only on the sub-block of voxels inside its box. That index range
+already decides z for boxes and cylinders, and decides everything for a box turned by a
+multiple of 90 degrees against the grid (a slice assignment); other boxes and cylinders need a
+2D xy test broadcast along z, spheres the 3D one.
+"""
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+from occnav.grid import GridSpec
+from occnav.world.spec import WorldSpec
+
+_EPS = 1e-6
+_BOX, _CYL, _SPH = 0, 1, 2
+_SHAPE_CODE = {"box": _BOX, "cylinder": _CYL, "sphere": _SPH}
+
+
+@lru_cache(maxsize=16)
+def _compiled(spec: WorldSpec) -> dict[str, np.ndarray]:
+    """Per-object arrays in paint order (ground-like first), cached per spec."""
+    order = [i for i, o in enumerate(spec.objects) if o.ground_like]
+    order += [i for i, o in enumerate(spec.objects) if not o.ground_like]
+    objs = [spec.objects[i] for i in order]
+    n = len(objs)
+    half = np.zeros((n, 3))
+    for k, o in enumerate(objs):
+        half[k] = np.asarray(o.size) / 2 if o.shape == "box" else (o.radius, o.radius, o.half_height)
+    return {
+        "shape": np.array([_SHAPE_CODE[o.shape] for o in objs], dtype=np.int64),
+        "cls": np.array([o.class_id for o in objs], dtype=np.uint8),
+        "center": np.array([o.center for o in objs], dtype=np.float64).reshape(n, 3),
+        "half": half,
+        "yaw": np.array([o.yaw if o.shape == "box" else 0.0 for o in objs], dtype=np.float64),
+        "flat": np.array([o.ground_like for o in objs], dtype=bool),
+    }
+
+
+def _index_ranges(lo_g: np.ndarray, hi_g: np.ndarray, origin: np.ndarray, voxel_m: float,
+                  dims: np.ndarray, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index ranges [a, b) [N, 3] of the voxels whose centres lie in grid-frame boxes (with the
+    same tolerance as the shape tests, so that the range alone decides an axis when it can)."""
+    tol = _EPS / voxel_m
+    a = np.ceil((lo_g - origin) / voxel_m - 0.5 - tol).astype(np.int64)
+    b = np.floor((hi_g - origin) / voxel_m - 0.5 + tol).astype(np.int64) + 1
+    # ground-like objects overlap in z: any voxel whose interval meets theirs (strictly)
+    a[flat, 2] = np.floor((lo_g[flat, 2] - origin[2]) / voxel_m).astype(np.int64)
+    b[flat, 2] = np.ceil((hi_g[flat, 2] - origin[2]) / voxel_m).astype(np.int64)
+    return np.clip(a, 0, dims), np.clip(b, 0, dims)
+
+
+def voxelize(spec: WorldSpec, grid: GridSpec, pose=(0.0, 0.0, 0.0, 0.0)) -> np.ndarray:
+    """uint8 [X, Y, Z] learning ids of `grid` placed at `pose` = (x, y, z, yaw) in the world
+    (world <- grid: turn by yaw about z, then translate); 0 = empty."""
+    tx, ty, tz, yaw = (float(p) for p in pose)
+    dims = np.array(grid.dims, dtype=np.int64)
+    origin, v = grid.origin, grid.voxel_m
+    labels = np.zeros(tuple(dims), dtype=np.uint8)
+    ground_layers = origin[2] + np.arange(dims[2]) * v + tz < -1e-9
+    labels[:, :, ground_layers] = spec.ground_id
+    if not spec.objects:
+        return labels
+    t = _compiled(spec)
+    c, s = math.cos(yaw), math.sin(yaw)
+    # objects in the grid frame: centre, yaw relative to the grid, grid-axis-aligned half extents
+    rel = t["center"][:, :2] - (tx, ty)
+    gc = np.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1], t["center"][:, 2] - tz], 1)
+    d = t["yaw"] - yaw
+    cd, sd = np.cos(d), np.sin(d)
+    half = t["half"]
+    ext = np.stack([np.abs(cd) * half[:, 0] + np.abs(sd) * half[:, 1],
+                    np.abs(sd) * half[:, 0] + np.abs(cd) * half[:, 1], half[:, 2]], 1)
+    a, b = _index_ranges(gc - ext, gc + ext, origin, v, dims, t["flat"])
+    # a box turned by a multiple of 90 degrees against the grid is exactly its index range
+    aligned = (np.minimum(np.abs(cd), np.abs(sd)) < 1e-9) & (t["shape"] == _BOX)
+    gx_all = origin[0] + (np.arange(dims[0]) + 0.5) * v
+    gy_all = origin[1] + (np.arange(dims[1]) + 0.5) * v
+    gz_all = origin[2] + (np.arange(dims[2]) + 0.5) * v
+    for k in np.flatnonzero(np.all(b > a, axis=1)):
+        (i0, j0, k0), (i1, j1, k1) = a[k], b[k]
+        block = labels[i0:i1, j0:j1, k0:k1]
+        cls = t["cls"][k]
+        if aligned[k]:
+            block[...] = cls
+            continue
+        # the z range is exact for boxes and cylinders (and ground-like overlap); xy needs a test
+        ux = gx_all[i0:i1, None] - gc[k, 0]
+        uy = gy_all[None, j0:j1] - gc[k, 1]
+        hx, hy, hz = half[k]
+        shape = t["shape"][k]
+        if shape == _BOX:
+            m2 = (np.abs(cd[k] * ux + sd[k] * uy) <= hx + _EPS) & (np.abs(cd[k] * uy - sd[k] * ux) <= hy + _EPS)
+            mask = np.broadcast_to(m2[:, :, None], block.shape)
+        elif shape == _CYL:
+            m2 = ux * ux + uy * uy <= (hx + _EPS) ** 2
+            mask = np.broadcast_to(m2[:, :, None], block.shape)
+        else:
+            uz = gz_all[k0:k1] - gc[k, 2]
+            mask = (ux * ux + uy * uy)[:, :, None] + (uz * uz)[None, None, :] <= (hx + _EPS) ** 2
+        np.copyto(block, cls, where=mask)
+    return labels
+
+
+def world_grid_spec(spec: WorldSpec, voxel_m: float = 0.2, ceiling_m: float = 3.1) -> GridSpec:
+    """World-aligned grid over the bounds (grown to whole voxels), z from -voxel_m/2 (so the
+    ground surface is the middle of layer 0; -0.1 m at 0.2 m voxels) to at least `ceiling_m`."""
+    x0, y0, x1, y1 = spec.bounds
+    z0 = -voxel_m / 2
+    n = [max(1, math.ceil((hi - lo) / voxel_m - 1e-6)) for lo, hi in ((x0, x1), (y0, y1), (z0, ceiling_m))]
+    lims = tuple((lo, lo + k * voxel_m) for lo, k in zip((x0, y0, z0), n))
+    return GridSpec(lims=lims, voxel_m=voxel_m)  # type: ignore[arg-type]
+
+
+def world_grid(spec: WorldSpec, voxel_m: float = 0.2, ceiling_m: float = 3.1) -> tuple[np.ndarray, GridSpec]:
+    """Labels of the world-aligned grid over the bounds; its lims are world coordinates."""
+    grid = world_grid_spec(spec, voxel_m, ceiling_m)
+    return voxelize(spec, grid), grid

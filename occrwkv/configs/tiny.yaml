@@ -1,0 +1,28 @@
+# OccRWKV model config 'tiny': A very small model for tests.
+# Maps field by field onto occrwkv.config.ModelConfig (load with occrwkv.config.load_config).
+name: tiny
+lims:
+- [0.0, 6.4]
+- [-3.2, 3.2]
+- [-0.1, 1.5]
+sizes: [32, 32, 8]
+voxel_m: 0.2
+num_classes: 20
+widths:
+  vfe_hidden: 16
+  sem_in: [32, 64, 128]
+  sem_out: [64, 128, 256]
+  com: [16, 32, 64]
+  unet: [64, 128, 256, 512, 512]
+  up: [512, 256, 128, 128]
+  sem_aux_hidden: 64
+width_factor: 0.125
+sc_class_freq: null
+ss_class_freq: null
+use_sem_rwkv: true
+use_geo_rwkv: true
+use_bev_rwkv: true
+build_unused_up_rwkv: false
+fine_offset_fix: true
+use_ln0: true
+dropout: 0.0

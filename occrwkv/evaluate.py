@@ -1,0 +1,156 @@
+"""Evaluation: scoring prediction files, and the Table II columns for a model.
+
+`score_predictions` scores `PRED/sequences/XX/predictions/NNNNNN.label` (uint16 raw ids)
+against `DATA/sequences/XX/voxels/NNNNNN.{label,invalid}` exactly as `metrics` describes.
+
+`evaluate_model` runs `model.predict` over a split and adds: parameters, FLOPs of one frame
+(`torch.utils.flop_counter.FlopCounterMode`, 2 per multiply-add, ops it knows: conv,
+matmul, ...), CPU FPS (1 / median seconds per `predict` over frames after one warm-up,
+with `threads` torch threads) and peak memory (CUDA: max allocated; CPU: peak rise of the
+process's resident set during one `predict`, sampled every 2 ms from /proc/self/statm).
+
+`no_completion_metrics`: the input occupancy as the prediction. It has no semantics, so
+it is class-agnostic: it scores only completion IoU / precision / recall, and its mIoU
+and per-class entries are None (printed as '-').
+"""
+from __future__ import annotations
+
+import os
+import statistics
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from .data import io
+from .data.dataset import SSCDataset
+from .data.labels import raw_to_completion
+from .metrics import SSCConfusion, ssc_metrics
+
+
+def score_predictions(dataset_dir, predictions_dir, sequences=None, dims=io.KITTI_DIMS,
+                      progress: bool = True) -> tuple[dict, int]:
+    """Metrics over every predicted frame and the number of frames scored."""
+    pred_root = Path(predictions_dir)
+    if not (pred_root / "sequences").is_dir():
+        raise io.SSCDataError(pred_root, None, "no sequences/ folder of predictions")
+    seqs = list(sequences) if sequences else io.list_sequences(pred_root)
+    jobs = []
+    for s in seqs:
+        frames = io.list_frames(pred_root, s, "predictions", ".label")
+        if not frames and sequences:
+            raise io.SSCDataError(io.sequence_dir(pred_root, s) / "predictions", None, "no .label predictions")
+        jobs += [(s, f) for f in frames]
+    if not jobs:
+        raise io.SSCDataError(pred_root, None, "no predictions found (sequences/XX/predictions/NNNNNN.label)")
+    conf = SSCConfusion()
+    for s, f in tqdm(jobs, desc="score", disable=not progress):
+        pred = raw_to_completion(io.read_voxel_labels(io.frame_path(pred_root, s, "predictions", f, ".label"), dims))
+        gt = raw_to_completion(io.read_voxel_labels(io.frame_path(dataset_dir, s, "voxels", f, ".label"), dims))
+        invalid_path = io.frame_path(dataset_dir, s, "voxels", f, ".invalid")
+        invalid = io.read_voxel_bits(invalid_path, dims)
+        conf.add(pred, gt, invalid)
+    return conf.metrics(), len(jobs)
+
+
+def count_parameters(model: torch.nn.Module) -> int:
+    """Parameters `forward` uses (a model's never-called modules are left out when it says so)."""
+    if hasattr(model, "num_params"):
+        return int(model.num_params(used_only=True))
+    return int(sum(p.numel() for p in model.parameters()))
+
+
+def count_flops(model, points, occupancy) -> int | None:
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with torch.no_grad(), FlopCounterMode(display=False) as counter:
+        model.predict(points, occupancy)
+    return int(counter.get_total_flops())
+
+
+def _rss_bytes() -> int | None:
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def peak_memory_mb(fn, device="cpu") -> float | None:
+    """Peak extra memory while running fn() (see module doc)."""
+    if str(device).startswith("cuda"):
+        torch.cuda.reset_peak_memory_stats(device)
+        before = torch.cuda.memory_allocated(device)
+        fn()
+        return (torch.cuda.max_memory_allocated(device) - before) / 2 ** 20
+    base = _rss_bytes()
+    if base is None:
+        fn()
+        return None
+    peak, done = [base], threading.Event()
+
+    def sample():
+        while not done.is_set():
+            peak[0] = max(peak[0], _rss_bytes() or 0)
+            time.sleep(0.002)
+
+    t = threading.Thread(target=sample, daemon=True)
+    t.start()
+    try:
+        fn()
+    finally:
+        done.set()
+        t.join()
+    peak[0] = max(peak[0], _rss_bytes() or 0)
+    return (peak[0] - base) / 2 ** 20
+
+
+@torch.no_grad()
+def evaluate_model(model, dataset: SSCDataset, device="cpu", threads: int = 2, fps_frames: int = 10,
+                   progress: bool = True, name: str = "model") -> dict:
+    """SSC metrics over the labelled frames plus params, FLOPs, FPS and peak memory."""
+    if len(dataset) == 0:
+        raise io.SSCDataError(dataset.root, dataset.split, "the split has no frames")
+    old_threads = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    model.eval()
+    conf, times, labelled = SSCConfusion(), [], 0
+    try:
+        first = dataset.load(0)
+        model.predict(first["points"], first["occupancy"])  # warm-up
+        for i in tqdm(range(len(dataset)), desc=f"eval {name}", disable=not progress):
+            item = first if i == 0 else dataset.load(i)
+            t0 = time.perf_counter()
+            labels, _ = model.predict(item["points"], item["occupancy"])
+            if len(times) < fps_frames:
+                times.append(time.perf_counter() - t0)
+            if item["has_label"]:
+                labelled += 1
+                conf.add(np.asarray(labels), item["label"])
+        mem = peak_memory_mb(lambda: model.predict(first["points"], first["occupancy"]), device)
+        flops = count_flops(model, first["points"], first["occupancy"])
+    finally:
+        torch.set_num_threads(old_threads)
+    out = conf.metrics() if labelled else {}
+    out.update({"frames": labelled, "params": count_parameters(model), "flops_g": flops / 1e9 if flops else None,
+                "fps": 1.0 / statistics.median(times), "peak_mem_mb": mem, "threads": threads})
+    return out
+
+
+def no_completion_metrics(dataset: SSCDataset, progress: bool = True) -> dict:
+    conf = SSCConfusion(n_classes=2)
+    labelled = 0
+    for i in tqdm(range(len(dataset)), desc="eval no completion", disable=not progress):
+        item = dataset.load(i)
+        if not item["has_label"]:
+            continue
+        labelled += 1
+        gt = np.where(item["label"] == 255, 255, (item["label"] > 0).astype(np.uint8))
+        conf.add(item["occupancy"].astype(np.uint8), gt)
+    m = ssc_metrics(conf.conf)
+    return {"iou": m["iou"], "precision": m["precision"], "recall": m["recall"], "miou": None,
+            "miou_present": None, "per_class": None, "frames": labelled, "params": 0, "flops_g": 0.0,
+            "fps": None, "peak_mem_mb": None}

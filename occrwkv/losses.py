@@ -1,0 +1,97 @@
+"""Losses of OccRWKV (reference notes 1.7): class-weighted cross-entropy + Lovasz-softmax.
+
+Lovasz-softmax follows Berman et al. 2018 ("The Lovasz-Softmax loss", classes='present'):
+per class, sort the errors |fg - p_c| in decreasing order and take their dot product with the
+gradient of the Lovasz extension of the Jaccard loss; average over the classes present.
+"""
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+IGNORE = 255
+
+
+def class_weights(freq: "Iterable[float] | None", n: int) -> torch.Tensor:
+    """1 / ln(count) per class (the authors' weights); counts below e are clamped to e
+    so that a class never seen in training gets a finite weight <= 1. None: all ones."""
+    if freq is None:
+        return torch.ones(n)
+    f = torch.as_tensor(np.asarray(list(freq), dtype=np.float64)).clamp_min(np.e)
+    return (1.0 / torch.log(f + 0.001)).float()
+
+
+def class_frequencies(samples: Iterable[dict[str, Any]], num_classes: int = 20,
+                      progress: bool = True) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Voxel counts of classes 0..19 (from `label`, 255 skipped) and point counts of 1..19
+    (from `point_labels`) over a dataset: values for ModelConfig.sc_class_freq / ss_class_freq.
+
+    `samples` yields dicts with numpy or torch arrays `label` and, optionally, `point_labels`.
+    """
+    from tqdm import tqdm
+
+    sc = np.zeros(num_classes, dtype=np.int64)
+    ss = np.zeros(num_classes, dtype=np.int64)
+    for s in tqdm(samples, desc="class frequencies", disable=not progress, file=None):
+        lab = np.asarray(s["label"]).reshape(-1)
+        lab = lab[lab != IGNORE]
+        sc += np.bincount(lab.astype(np.int64), minlength=num_classes)[:num_classes]
+        if "point_labels" in s and s["point_labels"] is not None:
+            pl = np.asarray(s["point_labels"]).reshape(-1).astype(np.int64)
+            ss += np.bincount(pl[(pl >= 0) & (pl < num_classes)], minlength=num_classes)[:num_classes]
+    return tuple(float(c) for c in sc), tuple(float(c) for c in ss[1:])
+
+
+def _lovasz_grad(gt_sorted: torch.Tensor) -> torch.Tensor:
+    """Gradient of the Lovasz extension w.r.t. sorted errors (Berman et al., Alg. 1)."""
+    gts = gt_sorted.sum()
+    intersection = gts - gt_sorted.cumsum(0)
+    union = gts + (1.0 - gt_sorted).cumsum(0)
+    jaccard = 1.0 - intersection / union
+    if gt_sorted.numel() > 1:
+        jaccard = torch.cat([jaccard[:1], jaccard[1:] - jaccard[:-1]])
+    return jaccard
+
+
+def lovasz_softmax_flat(probs: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """probs [N, C] (softmax outputs), labels [N] in 0..C-1 (ignored entries already removed)."""
+    if probs.numel() == 0:
+        return probs.sum() * 0.0
+    losses = []
+    for c in torch.unique(labels).tolist():  # classes='present'
+        fg = (labels == c).to(probs.dtype)
+        errors = (fg - probs[:, c]).abs()
+        errors_sorted, perm = torch.sort(errors, descending=True)
+        losses.append(torch.dot(errors_sorted, _lovasz_grad(fg[perm])))
+    return torch.stack(losses).mean()
+
+
+def lovasz_softmax(logits: torch.Tensor, labels: torch.Tensor, ignore: int = IGNORE) -> torch.Tensor:
+    """logits [B, C, ...] or [N, C]; labels [B, ...] or [N] with `ignore` entries skipped."""
+    if logits.dim() > 2:
+        c = logits.shape[1]
+        logits = logits.movedim(1, -1).reshape(-1, c)
+    labels = labels.reshape(-1)
+    keep = labels != ignore
+    probs = F.softmax(logits[keep], dim=1)
+    return lovasz_softmax_flat(probs, labels[keep])
+
+
+def ce_lovasz(logits: torch.Tensor, labels: torch.Tensor, weight: torch.Tensor | None = None,
+              ignore: int = IGNORE) -> tuple[torch.Tensor, torch.Tensor]:
+    """(weighted cross-entropy, Lovasz-softmax); both 0 (with a graph) when nothing is labelled."""
+    if not bool((labels != ignore).any()):
+        z = logits.sum() * 0.0
+        return z, z
+    ce = F.cross_entropy(logits, labels, weight=weight, ignore_index=ignore)
+    return ce, lovasz_softmax(logits, labels, ignore)
+
+
+def occupancy_target(label: torch.Tensor, num_classes: int = 20) -> torch.Tensor:
+    """Completion aux target: 1 where 0 < label < num_classes, 0 where empty, 255 kept."""
+    t = ((label > 0) & (label < num_classes)).long()
+    return torch.where(label == IGNORE, torch.full_like(t, IGNORE), t)

@@ -1,0 +1,65 @@
+"""What every completion model shares: the `predict` contract and parameter accounting."""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..config import ModelConfig
+
+
+class SSCModel(nn.Module):
+    """Base of OccRWKV, SCONet and LMSCNet.
+
+    Subclasses set `model_name` and implement `forward(batch) -> {"logits": [B, 20, X, Y, Z], ...}`
+    and `loss(outputs, batch) -> (total, {name: float})`.
+    """
+
+    model_name = "base"
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        self.cfg = cfg
+
+    @property
+    def device(self) -> torch.device:
+        return next(self.parameters()).device
+
+    def unused_parameter_names(self) -> set[str]:
+        """Parameters instantiated but never touched by `forward` (quirk 1.12.3 and the like)."""
+        return set()
+
+    def num_params(self, used_only: bool = False, inference: bool = False) -> int:
+        """All parameters; `used_only`: without the never-called ones; `inference`: also
+        without the training-only aux heads."""
+        skip = self.unused_parameter_names() if (used_only or inference) else set()
+        aux = tuple(self.aux_prefixes()) if inference else ()
+        return sum(p.numel() for n, p in self.named_parameters()
+                   if n not in skip and not (aux and n.startswith(aux)))
+
+    def aux_prefixes(self) -> tuple[str, ...]:
+        return ()
+
+    def make_batch(self, points: np.ndarray, occupancy: np.ndarray) -> dict[str, torch.Tensor]:
+        dev = self.device
+        pts = np.asarray(points, dtype=np.float32).reshape(-1, 4)
+        p5 = np.concatenate([np.zeros((len(pts), 1), np.float32), pts], axis=1)
+        occ = np.asarray(occupancy)
+        if occ.shape != tuple(self.cfg.sizes):
+            raise ValueError(f"occupancy shape {occ.shape} != model grid {tuple(self.cfg.sizes)}")
+        return {"points": torch.from_numpy(p5).to(dev),
+                "occupancy": torch.from_numpy(occ.astype(np.float32))[None].to(dev)}
+
+    @torch.no_grad()
+    def predict(self, points: np.ndarray, occupancy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """points [N, 4] (grid frame: x, y, z, intensity), occupancy bool [X, Y, Z]
+        -> (labels uint8 [X, Y, Z], probs float32 [20, X, Y, Z])."""
+        was_training = self.training
+        self.eval()
+        try:
+            logits = self(self.make_batch(points, occupancy))["logits"][0]
+        finally:
+            self.train(was_training)
+        probs = torch.softmax(logits.float(), dim=0)
+        labels = probs.argmax(dim=0).to(torch.uint8)
+        return labels.cpu().numpy(), probs.cpu().numpy()

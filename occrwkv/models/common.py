@@ -1,0 +1,74 @@
+"""Small building blocks shared by the models: 2D/3D conv blocks, voxel-set helpers."""
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from ..ops.scatter import scatter_max, scatter_mean
+
+
+def double_conv(cin: int, cout: int) -> nn.Sequential:
+    """(Conv2d 3x3 + BN + LeakyReLU) x 2, the SSC-RS/OccRWKV U-Net unit (biases kept, as coded)."""
+    return nn.Sequential(
+        nn.Conv2d(cin, cout, 3, padding=1), nn.BatchNorm2d(cout), nn.LeakyReLU(inplace=True),
+        nn.Conv2d(cout, cout, 3, padding=1), nn.BatchNorm2d(cout), nn.LeakyReLU(inplace=True),
+    )
+
+
+class ResBlock3d(nn.Module):
+    """Completion-branch residual block, no BN: relu(a + conv(relu(a))) with a = conv(x)."""
+
+    def __init__(self, cin: int, cout: int, dilation: int = 1):
+        super().__init__()
+        self.conv1 = nn.Conv3d(cin, cout, 3, padding=dilation, dilation=dilation)
+        self.conv2 = nn.Conv3d(cout, cout, 3, padding=dilation, dilation=dilation)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        a = self.conv1(x)
+        return torch.relu(a + self.conv2(torch.relu(a)))
+
+
+def voxel_keys(coords: torch.Tensor, shape: tuple[int, int, int]) -> torch.Tensor:
+    """Linear key of (b, x, y, z) coords in a grid of `shape` (x, y, z)."""
+    X, Y, Z = shape
+    c = coords.long()
+    return ((c[:, 0] * X + c[:, 1]) * Y + c[:, 2]) * Z + c[:, 3]
+
+
+def unique_coords(coords: torch.Tensor, shape: tuple[int, int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Unique (b, x, y, z) rows (sorted by key) and the inverse index of every input row."""
+    keys = voxel_keys(coords, shape)
+    uk, inv = torch.unique(keys, sorted=True, return_inverse=True)
+    X, Y, Z = shape
+    out = torch.stack([uk // (X * Y * Z), (uk // (Y * Z)) % X, (uk // Z) % Y, uk % Z], dim=1)
+    return out, inv
+
+
+def seg_max(src: torch.Tensor, index: torch.Tensor, n: int) -> torch.Tensor:
+    """Max of rows of `src` [N, C] per segment `index` [N] -> [n, C]; empty segments give 0."""
+    return scatter_max(src, index, n)
+
+
+def seg_mean(src: torch.Tensor, index: torch.Tensor, n: int) -> torch.Tensor:
+    return scatter_mean(src, index, n)
+
+
+def bev_max(feats: torch.Tensor, coords: torch.Tensor, batch_size: int, hw: tuple[int, int]) -> torch.Tensor:
+    """Max over z of voxel features -> dense BEV map [B, C, H=Y, W=X] (0 where no voxel)."""
+    H, W = hw
+    c = coords.long()
+    idx = (c[:, 0] * H + c[:, 2]) * W + c[:, 1]
+    dense = seg_max(feats, idx, batch_size * H * W)
+    return dense.view(batch_size, H, W, -1).permute(0, 3, 1, 2).contiguous()
+
+
+def majority_label(labels: torch.Tensor, index: torch.Tensor, n: int, num_classes: int = 20) -> torch.Tensor:
+    """Most frequent label per segment (ties -> lowest id)."""
+    counts = torch.zeros(n * num_classes, dtype=torch.long, device=labels.device)
+    counts.index_add_(0, index * num_classes + labels.long().clamp(0, num_classes - 1),
+                      torch.ones_like(index))
+    return counts.view(n, num_classes).argmax(dim=1)
+
+
+def count_params(module: nn.Module) -> int:
+    return sum(p.numel() for p in module.parameters())

@@ -1,0 +1,74 @@
+"""Segment reductions (torch_scatter replacements) and voxel hashing, native torch only.
+
+All reductions take ``src`` [N, C] (or [N]), an ``index`` [N] long with values in [0, M) and
+the output size ``M`` (``dim_size``); rows of the output that receive no element are 0 (as
+torch_scatter returns for sum/mean/max).  Gradients flow through all three: ``scatter_reduce``
+'amax' splits ties evenly among the maxima, ``index_add_`` is linear.
+"""
+
+from __future__ import annotations
+
+import torch
+
+__all__ = ["scatter_sum", "scatter_mean", "scatter_max", "scatter_count", "unique_voxels"]
+
+
+def _expand_index(index: torch.Tensor, src: torch.Tensor) -> torch.Tensor:
+    if index.dim() != 1 or index.shape[0] != src.shape[0]:
+        raise ValueError(f"index must be [N={src.shape[0]}], got {tuple(index.shape)}")
+    return index.view(-1, *([1] * (src.dim() - 1))).expand_as(src)
+
+
+def scatter_sum(src: torch.Tensor, index: torch.Tensor, dim_size: int) -> torch.Tensor:
+    """out[m] = sum of src[n] with index[n] == m."""
+    out = src.new_zeros((dim_size, *src.shape[1:]))
+    return out.index_add_(0, index, src)
+
+
+def scatter_count(index: torch.Tensor, dim_size: int, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+    """Number of elements per segment, [M]."""
+    return torch.zeros(dim_size, dtype=dtype, device=index.device).index_add_(
+        0, index, torch.ones(index.shape[0], dtype=dtype, device=index.device))
+
+
+def scatter_mean(src: torch.Tensor, index: torch.Tensor, dim_size: int) -> torch.Tensor:
+    """out[m] = mean of src[n] with index[n] == m (0 for empty segments)."""
+    total = scatter_sum(src, index, dim_size)
+    count = scatter_count(index, dim_size, src.dtype).clamp_min(1)
+    return total / count.view(-1, *([1] * (src.dim() - 1)))
+
+
+def scatter_max(src: torch.Tensor, index: torch.Tensor, dim_size: int) -> torch.Tensor:
+    """out[m] = elementwise max of src[n] with index[n] == m (0 for empty segments).
+
+    Values only: OccRWKV uses ``torch_scatter.scatter_max(...)[0]``.
+    """
+    out = src.new_zeros((dim_size, *src.shape[1:]))
+    return out.scatter_reduce(0, _expand_index(index, src), src, reduce="amax", include_self=False)
+
+
+def unique_voxels(coords: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Unique rows of integer voxel coordinates [N, D] (e.g. (b, x, y, z)), non-negative.
+
+    Returns (unique [M, D] sorted lexicographically, inverse [N] with unique[inverse] == coords),
+    the same as ``torch.unique(coords, dim=0, return_inverse=True)``.  Each row is packed into one
+    int64 key (mixed radix from the column maxima) and a 1-D unique is taken: the 1-D sort is
+    several times faster on the CPU than unique(dim=0)'s lexicographic row sort.  Falls back to
+    unique(dim=0) when the key would not fit in 63 bits.
+    """
+    if coords.dim() != 2:
+        raise ValueError(f"coords must be [N, D], got {tuple(coords.shape)}")
+    coords = coords.long()
+    if coords.shape[0] == 0:
+        return coords.clone(), torch.zeros(0, dtype=torch.long, device=coords.device)
+    if bool((coords < 0).any()):
+        raise ValueError("unique_voxels needs non-negative coordinates")
+    radix = coords.amax(dim=0) + 1                     # [D]
+    if float(torch.log2(radix.double()).sum()) > 62:
+        return torch.unique(coords, dim=0, return_inverse=True)
+    mult = torch.ones_like(radix)
+    mult[:-1] = torch.flip(torch.cumprod(torch.flip(radix[1:], (0,)), 0), (0,))
+    keys = (coords * mult).sum(dim=1)
+    ukeys, inverse = torch.unique(keys, sorted=True, return_inverse=True)
+    unique = (ukeys[:, None] // mult) % radix
+    return unique, inverse

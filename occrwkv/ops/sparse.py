@@ -1,0 +1,206 @@
+"""Pure-PyTorch submanifold sparse 3D convolution (spconv's SubMConv3d, bias-free by default).
+
+Why: spconv's CPU build cannot train (its backward calls CUDA even for CPU tensors), and
+OccRWKV's semantic branch needs trainable submanifold convolutions on the CPU.
+
+Semantics: a :class:`SparseTensor` holds features [N, C] at unique active sites
+coords [N, 4] = (b, x, y, z) of a grid (X, Y, Z).  ``SubMConv3d`` computes, at every active
+site p and only there::
+
+    out[p] = sum_{d in kernel} W[:, :, d] @ in[p + d - centre]      (inactive neighbours = 0)
+
+i.e. exactly ``F.conv3d(dense, W, padding=k//2)`` read at the active sites, with ``W`` in
+``nn.Conv3d``'s layout [out, in, k, k, k] over the dense [B, C, X, Y, Z] grid.
+
+Rulebook: coords are packed into int64 keys ((b*X + x)*Y + y)*Z + z and sorted once; for each
+of the k^3 offsets the shifted keys are located with ``torch.searchsorted`` (out-of-grid shifts
+are dropped).  The result, a neighbour table [N, k^3] (N = "no neighbour") plus per-offset
+(in, out) index pairs, is cached in ``SparseTensor.indice_dict`` under (indice_key, k);
+:meth:`SparseTensor.replace_feature` shares the dict, so every conv on the same voxel set
+(spconv's ``indice_key`` convention) reuses one rulebook.
+
+Compute, chosen per call by memory (``IM2COL_BYTES``):
+* im2col: gather a zero-padded [N, k^3 * C_in] matrix from the neighbour table and do one GEMM
+  (fastest on the CPU);
+* per offset: gather the pairs' inputs, one [n_d, C_in] @ [C_in, C_out] product per offset,
+  ``index_add_`` into the output (memory O(N * C), a Python loop over the 27 offsets only).
+Both are plain autograd ops, so gradients w.r.t. features and weights are exact.
+
+BatchNorm over active sites only is ``nn.BatchNorm1d`` on ``st.features``.  spconv is not
+used even when installed: this implementation also runs on CUDA tensors.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+__all__ = ["SparseTensor", "Rulebook", "build_rulebook", "SubMConv3d", "IM2COL_BYTES"]
+
+# Largest im2col matrix (bytes) before falling back to the per-offset loop.
+IM2COL_BYTES = 256 * 2**20
+
+
+@dataclass(frozen=True)
+class Rulebook:
+    """Neighbour table [N, K] (value N = no neighbour; column order = kernel order of a
+    Conv3d weight, flattened (dx, dy, dz) row-major) and per-offset (in_idx, out_idx) pairs."""
+
+    kernel_size: int
+    neighbours: torch.Tensor
+    pairs: tuple[tuple[torch.Tensor, torch.Tensor], ...]
+
+
+class SparseTensor:
+    """Features at active voxels: ``features`` [N, C], ``coords`` [N, 4] long (b, x, y, z),
+    unique rows, ``spatial_shape`` (X, Y, Z), ``batch_size``."""
+
+    def __init__(self, features: torch.Tensor, coords: torch.Tensor, spatial_shape, batch_size: int,
+                 indice_dict: dict | None = None):
+        if features.dim() != 2 or coords.dim() != 2 or coords.shape[1] != 4 or coords.shape[0] != features.shape[0]:
+            raise ValueError(f"need features [N,C] and coords [N,4], got {tuple(features.shape)}, {tuple(coords.shape)}")
+        self.features = features
+        self.coords = coords.long()
+        self.spatial_shape = tuple(int(s) for s in spatial_shape)
+        self.batch_size = int(batch_size)
+        self.indice_dict = {} if indice_dict is None else indice_dict
+
+    def replace_feature(self, features: torch.Tensor) -> "SparseTensor":
+        """Same voxel set (and rulebook cache), new features."""
+        return SparseTensor(features, self.coords, self.spatial_shape, self.batch_size, self.indice_dict)
+
+    @property
+    def num_active(self) -> int:
+        return self.coords.shape[0]
+
+    def dense(self) -> torch.Tensor:
+        """[B, C, X, Y, Z], zeros at inactive sites (differentiable w.r.t. features)."""
+        X, Y, Z = self.spatial_shape
+        C = self.features.shape[1]
+        out = self.features.new_zeros((self.batch_size, X, Y, Z, C))
+        b, x, y, z = self.coords.unbind(1)
+        out = out.index_put((b, x, y, z), self.features)
+        return out.permute(0, 4, 1, 2, 3).contiguous()
+
+    def rulebook(self, kernel_size: int, indice_key: str | None = None) -> Rulebook:
+        key = (indice_key, kernel_size)
+        rb = self.indice_dict.get(key)
+        if rb is None:
+            rb = build_rulebook(self.coords, self.spatial_shape, kernel_size)
+            self.indice_dict[key] = rb
+        return rb
+
+
+def _encode(b, x, y, z, shape) -> torch.Tensor:
+    X, Y, Z = shape
+    return ((b * X + x) * Y + y) * Z + z
+
+
+def build_rulebook(coords: torch.Tensor, spatial_shape, kernel_size: int) -> Rulebook:
+    """Neighbour table and pairs for a submanifold conv of odd ``kernel_size`` (see module doc)."""
+    if kernel_size % 2 != 1:
+        raise ValueError(f"submanifold conv needs an odd kernel size, got {kernel_size}")
+    coords = coords.long()
+    N = coords.shape[0]
+    dev = coords.device
+    shape = tuple(int(s) for s in spatial_shape)
+    b, x, y, z = coords.unbind(1)
+    keys = _encode(b, x, y, z, shape)
+    sorted_keys, order = torch.sort(keys)
+    r = kernel_size // 2
+    arange = torch.arange(N, device=dev)
+    cols, pairs = [], []
+    rng = range(-r, r + 1)
+    for dx in rng:
+        for dy in rng:
+            for dz in rng:
+                if dx == 0 and dy == 0 and dz == 0:
+                    cols.append(arange)
+                    pairs.append((arange, arange))
+                    continue
+                nx, ny, nz = x + dx, y + dy, z + dz
+                inside = ((nx >= 0) & (nx < shape[0]) & (ny >= 0) & (ny < shape[1])
+                          & (nz >= 0) & (nz < shape[2]))
+                nkeys = _encode(b, nx, ny, nz, shape)
+                pos = torch.searchsorted(sorted_keys, nkeys).clamp_max(max(N - 1, 0))
+                found = inside & (sorted_keys[pos] == nkeys) if N else inside
+                src = torch.where(found, order[pos], torch.full_like(pos, N))
+                cols.append(src)
+                out_idx = arange[found]
+                pairs.append((src[found], out_idx))
+    neighbours = torch.stack(cols, dim=1) if N else torch.zeros((0, kernel_size ** 3), dtype=torch.long, device=dev)
+    return Rulebook(kernel_size, neighbours, tuple(pairs))
+
+
+class SubMConv3d(nn.Module):
+    """Submanifold 3D convolution on a :class:`SparseTensor` (spconv.SubMConv3d semantics).
+
+    Weight layout is nn.Conv3d's [out, in, k, k, k]; init is Conv3d's default.  Returns a
+    SparseTensor on the same voxel set.  ``mode``: 'auto' (im2col when it fits IM2COL_BYTES),
+    'im2col' or 'offsets'.
+    """
+
+    def __init__(self, in_channels: int, out_channels: int, kernel_size: int = 3, bias: bool = False,
+                 indice_key: str | None = None, mode: str = "auto"):
+        super().__init__()
+        if mode not in ("auto", "im2col", "offsets"):
+            raise ValueError(f"mode must be auto, im2col or offsets, got {mode!r}")
+        self.in_channels, self.out_channels, self.kernel_size = in_channels, out_channels, kernel_size
+        self.indice_key, self.mode = indice_key, mode
+        k = kernel_size
+        self.weight = nn.Parameter(torch.empty(out_channels, in_channels, k, k, k))
+        self.bias = nn.Parameter(torch.empty(out_channels)) if bias else None
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        # same as nn.Conv3d
+        nn.init.kaiming_uniform_(self.weight, a=math.sqrt(5))
+        if self.bias is not None:
+            bound = 1 / math.sqrt(self.in_channels * self.kernel_size ** 3)
+            nn.init.uniform_(self.bias, -bound, bound)
+
+    def forward(self, st: SparseTensor) -> SparseTensor:
+        feats = st.features
+        if feats.shape[1] != self.in_channels:
+            raise ValueError(f"expected {self.in_channels} input channels, got {feats.shape[1]}")
+        K = self.kernel_size ** 3
+        w = self.weight.reshape(self.out_channels, self.in_channels, K)
+        if self.kernel_size == 1:
+            out = feats @ w[:, :, 0].t()
+        else:
+            rb = st.rulebook(self.kernel_size, self.indice_key)
+            N = feats.shape[0]
+            use_im2col = self.mode == "im2col" or (
+                self.mode == "auto" and N * K * self.in_channels * feats.element_size() <= IM2COL_BYTES)
+            if use_im2col:
+                padded = torch.cat([feats, feats.new_zeros((1, feats.shape[1]))], dim=0)
+                cols = padded[rb.neighbours].reshape(N, K * self.in_channels)     # [N, K*Cin]
+                wmat = w.permute(2, 1, 0).reshape(K * self.in_channels, self.out_channels)
+                out = cols @ wmat
+            else:
+                centre = K // 2
+                out = feats @ w[:, :, centre].t()
+                for j, (src, dst) in enumerate(rb.pairs):
+                    if j == centre or src.numel() == 0:
+                        continue
+                    out = out.index_add(0, dst, feats[src] @ w[:, :, j].t())
+        if self.bias is not None:
+            out = out + self.bias
+        return st.replace_feature(out)
+
+    def extra_repr(self) -> str:
+        return (f"{self.in_channels}, {self.out_channels}, kernel_size={self.kernel_size}, "
+                f"bias={self.bias is not None}, indice_key={self.indice_key!r}")
+
+
+def dense_submconv_reference(st: SparseTensor, weight: torch.Tensor, bias: torch.Tensor | None = None) -> torch.Tensor:
+    """Dense masked equivalent, [N, out]: conv3d of the zero-filled grid read at the active
+    sites (for checks; O(B X Y Z) memory)."""
+    k = weight.shape[-1]
+    y = F.conv3d(st.dense(), weight, bias, padding=k // 2)
+    b, x, yy, z = st.coords.unbind(1)
+    return y.permute(0, 2, 3, 4, 1)[b, x, yy, z]

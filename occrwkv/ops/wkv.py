@@ -1,0 +1,191 @@
+"""Bidirectional WKV (Vision-RWKV's "Bi-WKV") in pure PyTorch, O(T) time and memory.
+
+Formula (per batch b and channel c; w, u one value per channel, shared over the batch;
+tokens t, i = 0..T-1)::
+
+    wkv_t = ( sum_{i != t} exp(-(|t-i| - 1) * w + k_i) * v_i  +  exp(u + k_t) * v_t )
+          / ( sum_{i != t} exp(-(|t-i| - 1) * w + k_i)        +  exp(u + k_t)       )
+
+``w`` and ``u`` are used exactly as given: Vision-RWKV / OccRWKV pass ``spatial_decay / T``
+and ``spatial_first / T``.  ``w`` is neither exponentiated nor sign-constrained (a negative w
+makes far tokens weigh *more*).
+
+Design
+------
+Fast path (the notes' section 2.6 recipe), used while ``max|w| * (T-1)`` stays within
+``DIRECT_LIMIT[dtype]``:
+
+* shift by the per-(b, c) maximum of k (``e_i = exp(k_i - m)`` <= 1; the formula is invariant to
+  the shift, so m is detached and the gradients stay exact);
+* with centred positions ``p_i = i - (T-1)/2`` and ``f_i = exp(p_i w)``, ``g_i = 1/f_i``::
+
+      past_t   = sum_{i<t} exp(-(t-1-i) w) x_i = exp(w) * g_t * ExclusiveCumsum(f * x)_t
+      future_t = sum_{i>t} exp(-(i-t-1) w) x_i = exp(w) * f_t * ExclusiveRevCumsum(g * x)_t
+
+  for x = e*v (numerator) and x = e (denominator).  Centring halves the exponent range, so
+  every factor lies in [exp(-|Tw|/2), exp(|Tw|/2)].  Exclusive sums are made by shifting the
+  input (no ``cumsum - x`` difference, which would cancel catastrophically).  The positional
+  factors are computed in float64 and cast, so they carry one rounding each rather than an
+  error proportional to |t w|.
+* The dominant terms of each (positive) cumulative sum are exactly the dominant contributions
+  to the output, so there is no cancellation in the denominators; the token holding max k keeps
+  every denominator >= exp(-|Tw| - |u|) in shifted units (float32 safe for |Tw| <= ~40, any k
+  range: tokens underflowing exp(k - m) are then negligible by > e^-40).
+
+Robust path, used beyond that limit (e.g. a learnt spatial_decay drifting far past the init
+range [-5, 3]): the same sums in log space with ``torch.logcumsumexp``, numerators split into
+the positive and negative parts of v.  Exact for any w and k, about 3-5x slower.
+
+EPS: the CUDA kernel adds 1e-6 to its (max-shifted) denominator.  We add nothing: the
+denominator is provably positive (see above) and the tests compare against the exact formula.
+The kernel's own deviation from the formula (an extra exp(-w) at its 32-token chunk
+boundaries, notes 2.1) is O(|w|) = O(|decay|/T), negligible for T >= 1024.
+
+Inputs of half/bfloat16 are computed in float32 (as the CUDA kernel does) and cast back.
+"""
+
+from __future__ import annotations
+
+import torch
+
+__all__ = ["bi_wkv", "bi_wkv_direct", "bi_wkv_logspace", "DIRECT_LIMIT"]
+
+# Largest max|w|*(T-1) for which the direct (cumsum) path is used, per compute dtype.
+DIRECT_LIMIT = {torch.float32: 40.0, torch.float64: 600.0}
+_NEG = -1.0e4
+
+
+# Cumulative sums run along the last (contiguous) dim: torch's CPU cumsum is ~8x slower along
+# a strided dim, so the work is done in [B, C, T] layout.
+def _excl_cumsum(x: torch.Tensor) -> torch.Tensor:
+    """sum_{i<t} x_i along the last dim (exact shift, no subtraction)."""
+    out = torch.zeros_like(x)
+    if x.shape[-1] > 1:
+        out[..., 1:] = torch.cumsum(x[..., :-1], dim=-1)
+    return out
+
+
+def _excl_rev_cumsum(x: torch.Tensor) -> torch.Tensor:
+    """sum_{i>t} x_i along the last dim."""
+    out = torch.zeros_like(x)
+    if x.shape[-1] > 1:
+        out[..., :-1] = torch.flip(torch.cumsum(torch.flip(x[..., 1:], (-1,)), dim=-1), (-1,))
+    return out
+
+
+def _check(w, u, k, v):
+    if k.dim() != 3 or k.shape != v.shape:
+        raise ValueError(f"k and v must be [B,T,C] of equal shape, got {tuple(k.shape)} and {tuple(v.shape)}")
+    c = k.shape[2]
+    if w.shape != (c,) or u.shape != (c,):
+        raise ValueError(f"w and u must be [C={c}], got {tuple(w.shape)} and {tuple(u.shape)}")
+
+
+_BLOCK = 256
+
+
+def _position_factors(w: torch.Tensor, T: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """f[c, i] = exp(w_c * (i - (T-1)/2)) and g = 1/f, [C, T] in w's dtype.
+
+    Split i = BLOCK*a + b so that f = exp(w (BLOCK a - centre)) * exp(w b): both small tables are
+    evaluated in float64 and rounded once, so f carries ~2 roundings instead of the
+    |w (i - centre)| * eps error of exponentiating a rounded float32 argument, at the cost of
+    two tiny exp tables and one broadcast product instead of a [C, T] float64 exp.
+    """
+    n_a = -(-T // _BLOCK)
+    bsz = min(_BLOCK, T)
+    a = torch.arange(n_a, device=w.device, dtype=torch.float64) * bsz - (T - 1) / 2.0
+    b = torch.arange(bsz, device=w.device, dtype=torch.float64)
+    wa = w.to(torch.float64)[:, None] * a[None, :]          # [C, n_a]
+    wb = w.to(torch.float64)[:, None] * b[None, :]          # [C, bsz]
+    dt = w.dtype
+    f = (torch.exp(wa).to(dt)[:, :, None] * torch.exp(wb).to(dt)[:, None, :]).reshape(w.shape[0], -1)[:, :T]
+    g = (torch.exp(-wa).to(dt)[:, :, None] * torch.exp(-wb).to(dt)[:, None, :]).reshape(w.shape[0], -1)[:, :T]
+    return f, g
+
+
+def bi_wkv_direct(w: torch.Tensor, u: torch.Tensor, k: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """The cumsum recipe (module docstring); callers normally use :func:`bi_wkv`."""
+    _check(w, u, k, v)
+    T = k.shape[1]
+    kt = k.transpose(1, 2).contiguous()                                        # [B,C,T]
+    vt = v.transpose(1, 2).contiguous()
+    m = kt.detach().amax(dim=2, keepdim=True)
+    e = torch.exp(kt - m)                                         # <= 1
+    f, g = _position_factors(w, T)                                # [C,T]
+    ev = e * vt
+    ew = torch.exp(w)[:, None]
+    past_num = _excl_cumsum(ev * f)
+    past_den = _excl_cumsum(e * f)
+    fut_num = _excl_rev_cumsum(ev * g)
+    fut_den = _excl_rev_cumsum(e * g)
+    self_w = torch.exp(u)[:, None] * e
+    num = ew * (g * past_num + f * fut_num) + self_w * vt
+    den = ew * (g * past_den + f * fut_den) + self_w
+    return (num / den).transpose(1, 2)
+
+
+def _excl_logcumsumexp(x: torch.Tensor) -> torch.Tensor:
+    out = torch.full_like(x, _NEG)
+    if x.shape[-1] > 1:
+        out[..., 1:] = torch.logcumsumexp(x[..., :-1], dim=-1)
+    return out
+
+
+def _excl_rev_logcumsumexp(x: torch.Tensor) -> torch.Tensor:
+    out = torch.full_like(x, _NEG)
+    if x.shape[-1] > 1:
+        out[..., :-1] = torch.flip(torch.logcumsumexp(torch.flip(x[..., 1:], (-1,)), dim=-1), (-1,))
+    return out
+
+
+def bi_wkv_logspace(w: torch.Tensor, u: torch.Tensor, k: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """Fully log-space Bi-WKV: exact and finite for any w, u, k (used by :func:`bi_wkv` when
+    |Tw| exceeds the direct path's limit)."""
+    _check(w, u, k, v)
+    T = k.shape[1]
+    kt = k.transpose(1, 2).contiguous()                                          # [B,C,T]
+    vt = v.transpose(1, 2).contiguous()
+    wc = w[:, None]
+    t = torch.arange(T, device=k.device, dtype=k.dtype)[None, :]    # [1,T]
+    a = t * wc + kt          # exponent of the past sums' i-dependent part
+    b = -t * wc + kt         # future
+    tiny = torch.finfo(k.dtype).tiny
+    # log|v| on each sign's support, a finite "minus infinity" elsewhere: a true -inf makes
+    # logcumsumexp's backward produce NaN (exp(-inf - -inf)); exp(-1e4) is 0 in any dtype.
+    lvp = torch.where(vt > 0, torch.log(vt.clamp_min(tiny)), torch.full_like(vt, _NEG))
+    lvn = torch.where(vt < 0, torch.log((-vt).clamp_min(tiny)), torch.full_like(vt, _NEG))
+    shift_p = wc - t * wc    # exp(-(t-1-i)w) = exp(w - t w + i w)
+    shift_f = wc + t * wc    # exp(-(i-t-1)w) = exp(w + t w - i w)
+    lB = _excl_logcumsumexp(a) + shift_p
+    lD = _excl_rev_logcumsumexp(b) + shift_f
+    lAp = _excl_logcumsumexp(a + lvp) + shift_p
+    lAn = _excl_logcumsumexp(a + lvn) + shift_p
+    lCp = _excl_rev_logcumsumexp(b + lvp) + shift_f
+    lCn = _excl_rev_logcumsumexp(b + lvn) + shift_f
+    ls = u[:, None] + kt
+    M = torch.maximum(torch.maximum(lB, lD), ls).detach()
+    den = torch.exp(lB - M) + torch.exp(lD - M) + torch.exp(ls - M)
+    num = (torch.exp(lAp - M) - torch.exp(lAn - M) + torch.exp(lCp - M) - torch.exp(lCn - M)
+           + torch.exp(ls - M) * vt)
+    return (num / den).transpose(1, 2)
+
+
+def bi_wkv(w: torch.Tensor, u: torch.Tensor, k: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """Bidirectional WKV, exactly the formula of the module docstring.
+
+    w, u: [C]; k, v: [B, T, C]  ->  [B, T, C] (dtype of k).  Differentiable by autograd.
+    Chooses the fast cumsum path while max|w|*(T-1) <= DIRECT_LIMIT (one host sync to read
+    it), the log-space path otherwise.
+    """
+    _check(w, u, k, v)
+    out_dtype = k.dtype
+    cdt = torch.float64 if k.dtype == torch.float64 else torch.float32
+    w_, u_, k_, v_ = (x.to(cdt) for x in (w, u, k, v))
+    T = k.shape[1]
+    reach = float(w_.detach().abs().max()) * max(T - 1, 0) if w_.numel() else 0.0
+    if reach <= DIRECT_LIMIT[cdt]:
+        out = bi_wkv_direct(w_, u_, k_, v_)
+    else:
+        out = bi_wkv_logspace(w_, u_, k_, v_)
+    return out.to(out_dtype)

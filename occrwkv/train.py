@@ -1,0 +1,296 @@
+"""Training loop for the SSC models (OccRWKV, SCONet, ...), single process or torchrun DDP.
+
+As the authors: Adam (lr 1e-3, betas 0.9/0.999, no weight decay), LambdaLR 0.98^epoch
+stepped per epoch, random x/y flips; class weights 1/ln(f + 0.001) from the training
+split's label counts, stored in the model config (sc_class_freq, ss_class_freq).
+
+Files in `out_dir` (rank 0 only, each written to a temporary file and renamed):
+- `last.pt` / `best.pt`: model checkpoints (`occrwkv.save_checkpoint`, loadable with
+  `occrwkv.load_checkpoint`); best is by validation mIoU (by train loss when the split
+  has no validation frames).
+- `last_state.pt`: optimiser, scheduler, epoch, batch-in-epoch, global step, RNG states,
+  best score; `--resume` reads it (and `last.pt`) and continues at the next batch.
+- `steps.csv` (loss and loss parts per step) and `epochs.csv` (train loss, val metrics).
+
+A non-finite loss raises `TrainingDiverged` before the optimiser step; checkpoints on
+disk stay those of the last good epoch. A time limit stops after the current batch and
+saves `last.pt`/`last_state.pt` mid-epoch, so `resume` picks up there.
+
+Several GPUs or machines (one process per GPU; every node runs the same command)::
+
+    torchrun --nnodes=2 --nproc_per_node=4 --node_rank=0 \\
+        --rdzv_backend=c10d --rdzv_endpoint=HOST0:29500 \\
+        -m occnav.cli train --model occrwkv --config nav --data DATA --out runs/x --device cuda
+    # on the second node the same with --node_rank=1; one machine: torchrun --standalone --nproc_per_node=4 ...
+
+Each rank trains on its DistributedSampler shard (batch_size is per process), gradients
+are averaged by DistributedDataParallel, only rank 0 validates and writes files.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import os
+import random
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Sampler
+from tqdm import tqdm
+
+from .data.dataset import SSCDataset, collate
+from .config import resolve_config
+from .distributed import DistInfo, all_finite, barrier, broadcast_flag, cleanup, init_distributed
+from .losses import class_frequencies
+from .metrics import SSCConfusion
+
+
+class TrainingDiverged(Exception):
+    """The loss became NaN or infinite; `str()` is one line."""
+
+
+class TrainingSetupError(Exception):
+    """Bad data dir, empty split, missing resume state; `str()` is one line."""
+
+
+@dataclass
+class TrainResult:
+    epochs_done: int
+    step: int
+    best_score: float | None
+    last_path: Path
+    best_path: Path
+    stopped_early: bool = False
+    history: list[dict] = field(default_factory=list)
+    model: torch.nn.Module | None = None
+
+
+class _ListSampler(Sampler):
+    def __init__(self, indices):
+        self.indices = list(indices)
+
+    def __iter__(self):
+        return iter(self.indices)
+
+    def __len__(self):
+        return len(self.indices)
+
+
+def _epoch_order(n: int, seed: int, epoch: int, info: DistInfo) -> list[int]:
+    """This rank's frame order for an epoch: a seeded permutation, padded and strided as
+    DistributedSampler does, so that resuming mid-epoch can skip the batches already done."""
+    order = np.random.default_rng((seed, epoch)).permutation(n).tolist()
+    if info.enabled:
+        total = int(math.ceil(n / info.world_size)) * info.world_size
+        order = (order * (total // max(n, 1) + 1))[:total]
+        order = order[info.rank:total:info.world_size]
+    return order
+
+
+def _to_device(batch: dict, device) -> dict:
+    return {k: (v.to(device, non_blocking=True) if torch.is_tensor(v) else v) for k, v in batch.items()}
+
+
+def _atomic_torch_save(obj, path: Path) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def _atomic_checkpoint(model, path: Path, **meta) -> None:
+    import occrwkv
+
+    occrwkv.save_checkpoint(model, path, **meta)  # writes a temporary file and renames it
+
+
+class _CsvLog:
+    def __init__(self, path: Path, enabled: bool):
+        self.path, self.enabled, self.fields = path, enabled, None
+        if enabled and path.is_file():
+            with open(path, newline="") as f:
+                self.fields = next(csv.reader(f), None)
+
+    def write(self, row: dict) -> None:
+        if not self.enabled:
+            return
+        if self.fields is None:
+            self.fields = list(row)
+            with open(self.path, "w", newline="") as f:
+                csv.writer(f).writerow(self.fields)
+        with open(self.path, "a", newline="") as f:
+            csv.writer(f).writerow([row.get(k, "") for k in self.fields])
+
+
+@torch.no_grad()
+def validate(model, dataset: SSCDataset, device="cpu", progress: bool = True) -> dict:
+    """SSC metrics of `model.predict` over a dataset (frames without labels are skipped)."""
+    was_training = model.training
+    model.eval()
+    conf = SSCConfusion()
+    for i in tqdm(range(len(dataset)), desc="val", leave=False, disable=not progress):
+        item = dataset.load(i)
+        if not item["has_label"]:
+            continue
+        labels, _ = model.predict(item["points"], item["occupancy"])
+        conf.add(np.asarray(labels), item["label"])
+    model.train(was_training)
+    return conf.metrics()
+
+
+def train(model_name: str, config, data_dir, out_dir, epochs: int = 1, batch_size: int = 2,
+          lr: float = 1e-3, lr_decay: float = 0.98, seed: int = 0, resume: bool = False,
+          workers: int = 0, log: str = "csv", max_frames: int | None = None,
+          time_limit_min: float | None = None, max_steps: int | None = None, val_every: int = 1,
+          device: str = "cpu", progress: bool = True, build_kwargs: dict | None = None) -> TrainResult:
+    """Train `occrwkv.build(model_name, config)` on `data_dir`'s train split; see module doc."""
+    import occrwkv
+
+    start = time.monotonic()
+    info = init_distributed(device)
+    if str(device).startswith("cuda") and info.enabled:
+        device = f"cuda:{info.local_rank}"
+        torch.cuda.set_device(device)
+    out_dir = Path(out_dir)
+    last_path, best_path, state_path = out_dir / "last.pt", out_dir / "best.pt", out_dir / "last_state.pt"
+    if info.is_main:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    if log not in ("csv", "none"):
+        raise TrainingSetupError(f"log: unknown logger {log!r} (csv or none)")
+
+    torch.manual_seed(seed)
+    random.seed(seed)
+    cfg = resolve_config(config)
+    train_set = SSCDataset(data_dir, "train", cfg, augment=True, seed=seed, max_frames=max_frames)
+    val_set = SSCDataset(data_dir, "val", cfg, augment=False, seed=seed, max_frames=max_frames)
+    if len(train_set) == 0:
+        raise TrainingSetupError(f"{data_dir}: the train split has no frames (sequences/XX/voxels/*.bin)")
+    # the loss weights 1/ln(count) live in the model config, so the checkpoint carries them
+    sc_freq, ss_freq = class_frequencies((train_set.load(i) for i in range(len(train_set))),
+                                         progress=progress and info.is_main)
+    cfg = cfg.replace(sc_class_freq=sc_freq, ss_class_freq=ss_freq)
+    model = occrwkv.build(model_name, cfg, **(build_kwargs or {}))
+    model.to(device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=lr, betas=(0.9, 0.999), weight_decay=0.0)
+    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda e: lr_decay ** e)
+
+    epoch, batch_in_epoch, step, best_score, history = 0, 0, 0, None, []
+    if resume:
+        if not state_path.is_file() or not last_path.is_file():
+            raise TrainingSetupError(f"{out_dir}: nothing to resume (no last.pt / last_state.pt)")
+        state = torch.load(state_path, map_location="cpu", weights_only=False)
+        model.load_state_dict(occrwkv.load_checkpoint(last_path, expect_model=model_name).state_dict())
+        model.to(device)
+        optimizer.load_state_dict(state["optimizer"])
+        scheduler.load_state_dict(state["scheduler"])
+        epoch, batch_in_epoch, step = state["epoch"], state["batch_in_epoch"], state["step"]
+        best_score, history = state.get("best_score"), state.get("history", [])
+        torch.set_rng_state(state["torch_rng"])
+        random.setstate(state["python_rng"])
+
+    net = model
+    if info.enabled:
+        # parameters that forward never touches would leave their gradient bucket waiting, so
+        # the other buckets' all-reduce would silently not happen: freeze them for DDP
+        unused = getattr(model, "unused_parameter_names", None)
+        names = unused() if unused else set()
+        for n, p in model.named_parameters():
+            if n in names:
+                p.requires_grad_(False)
+        net = torch.nn.parallel.DistributedDataParallel(
+            model, device_ids=[info.local_rank] if str(device).startswith("cuda") else None,
+            find_unused_parameters=unused is None)
+    meta = {"model_name": model_name, "config_name": cfg.name, "data": str(data_dir), "seed": seed,
+            "lr": lr, "lr_decay": lr_decay, "batch_size": batch_size, "world_size": info.world_size}
+    steps_log = _CsvLog(out_dir / "steps.csv", info.is_main and log == "csv")
+    epochs_log = _CsvLog(out_dir / "epochs.csv", info.is_main and log == "csv")
+
+    def save(next_epoch: int, next_batch: int) -> None:
+        if not info.is_main:
+            return
+        ckpt_meta = dict(meta, epoch=next_epoch, batch_in_epoch=next_batch, step=step,
+                         best_score=best_score, history=history[-1:] if history else [])
+        _atomic_checkpoint(model, last_path, **ckpt_meta)
+        _atomic_torch_save({"optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
+                            "epoch": next_epoch, "batch_in_epoch": next_batch, "step": step,
+                            "best_score": best_score, "history": history,
+                            "torch_rng": torch.get_rng_state(), "python_rng": random.getstate()}, state_path)
+
+    stopped = False
+    net.train()
+    try:
+        while epoch < epochs and not stopped:
+            train_set.set_epoch(epoch)
+            order = _epoch_order(len(train_set), seed, epoch, info)
+            n_batches = math.ceil(len(order) / batch_size)
+            loader = DataLoader(train_set, batch_size=batch_size, collate_fn=collate, num_workers=workers,
+                                sampler=_ListSampler(order[batch_in_epoch * batch_size:]))
+            bar = tqdm(loader, total=n_batches, initial=batch_in_epoch, desc=f"epoch {epoch + 1}/{epochs}",
+                       disable=not (progress and info.is_main), dynamic_ncols=True)
+            losses = []
+            for batch in bar:
+                batch = _to_device(batch, device)
+                outputs = net(batch)
+                total, parts = model.loss(outputs, batch)
+                if not all_finite(total, info):
+                    raise TrainingDiverged(
+                        f"loss is {float(total.detach())} at epoch {epoch + 1}, step {step + 1} "
+                        f"(frames {batch['sequence']}/{batch['frame']}); kept {last_path}"
+                        + (" from the last good epoch" if last_path.is_file() else " (none written yet)"))
+                optimizer.zero_grad(set_to_none=True)
+                total.backward()
+                optimizer.step()
+                step += 1
+                batch_in_epoch += 1
+                loss = float(total.detach())
+                losses.append(loss)
+                bar.set_postfix(loss=f"{loss:.4f}", lr=f"{optimizer.param_groups[0]['lr']:.2e}")
+                steps_log.write({"epoch": epoch + 1, "step": step, "loss": loss,
+                                 "lr": optimizer.param_groups[0]["lr"],
+                                 **{k: float(v) for k, v in (parts or {}).items()}})
+                over_time = time_limit_min is not None and time.monotonic() - start > 60.0 * time_limit_min
+                over_steps = max_steps is not None and step >= max_steps
+                if broadcast_flag(over_time or over_steps, info) and batch_in_epoch < n_batches:
+                    stopped = True
+                    break
+            bar.close()
+            if stopped:
+                save(epoch, batch_in_epoch)
+                break
+            scheduler.step()
+            row = {"epoch": epoch + 1, "step": step,
+                   "train_loss": float(np.mean(losses)) if losses else float("nan"),
+                   "lr": optimizer.param_groups[0]["lr"], "time_s": round(time.monotonic() - start, 1)}
+            is_best = False
+            if info.is_main:
+                if len(val_set) and ((epoch + 1) % val_every == 0 or epoch + 1 == epochs):
+                    m = validate(model, val_set, device, progress)
+                    row.update({f"val_{k}": m[k] for k in ("iou", "miou", "miou_present", "precision", "recall")})
+                    score = m["miou"]
+                elif not len(val_set):
+                    score = -row["train_loss"]
+                else:
+                    score = None
+                if score is not None and (best_score is None or score > best_score):
+                    best_score, is_best = score, True
+            history.append(row)
+            epochs_log.write(row)
+            epoch, batch_in_epoch = epoch + 1, 0
+            save(epoch, 0)
+            if is_best and info.is_main:
+                _atomic_checkpoint(model, best_path, **dict(meta, epoch=epoch, step=step, best_score=best_score,
+                                                            history=history[-1:]))
+            barrier(info)
+            if max_steps is not None and step >= max_steps:
+                stopped = epoch < epochs
+                break
+            if time_limit_min is not None and broadcast_flag(
+                    time.monotonic() - start > 60.0 * time_limit_min, info):
+                stopped = epoch < epochs
+                break
+    finally:
+        cleanup(info)
+    return TrainResult(epochs_done=epoch, step=step, best_score=best_score, last_path=last_path,
+                       best_path=best_path, stopped_early=stopped, history=history, model=model)

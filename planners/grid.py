@@ -1,0 +1,122 @@
+"""Inflated occupancy for the hybrid planner: a validity check is an array lookup.
+
+The map holds obstacles only; the ground is the plane z = ground_z. The robot's body is
+a vertical cylinder of radius r whose *bottom* is at the state's z and which occupies
+[z, z + height].
+
+Precomputed once per map (`InflatedGrid.build`):
+- `blocked` = occupied voxels (plus unknown ones under the pessimistic policy).
+- Horizontal inflation, per z layer: a voxel is inflated when a blocked voxel's centre
+  lies within r + voxel (centre to centre) in the same layer, from
+  `scipy.ndimage.distance_transform_edt` on the layer. The extra voxel covers the body
+  being anywhere in its voxel and the obstacle filling its voxel: exact along the axes,
+  at most (sqrt(2) - 1) x voxel optimistic along diagonals.
+- Vertical extent: `air_ok[i, j, k]` is True when a body whose bottom lies anywhere in
+  layer k fits, i.e. layers k .. k + ceil(height / voxel) are all free of inflation
+  (conservative by up to one voxel). The ground column `ground_ok[i, j]` uses the exact
+  layers that intersect [ground_z, ground_z + height]: the 2.5D ground layer.
+- Outside the grid horizontally, below the ground, or above the ceiling: invalid. Above
+  the top of the grid (body sticking out upwards) counts as free sky.
+
+A position with z <= ground_z + `snap_m` is *on the ground* (drive mode) and is checked
+against `ground_ok`; above that it is checked against `air_ok`. Segments are checked
+by sampling at half a voxel (`segment_valid`), vectorised.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from planners.api import OCCUPIED, UNKNOWN
+
+SNAP_M = 0.02  # heights up to this above the ground count as on the ground
+
+
+@dataclass
+class InflatedGrid:
+    air_ok: np.ndarray        # bool [X, Y, Z]: a body with bottom in layer k fits
+    ground_ok: np.ndarray     # bool [X, Y]: a body standing on the ground fits
+    origin: np.ndarray        # [3] world min corner of voxel (0, 0, 0)
+    voxel_m: float
+    ground_z: float
+    ceiling_z: float          # highest allowed bottom-of-body z
+    lo: np.ndarray            # [3] lower bounds of valid positions (x, y, ground_z)
+    hi: np.ndarray            # [3] upper bounds (x, y, ceiling_z)
+    snap_m: float = SNAP_M
+
+    @classmethod
+    def build(cls, grid: np.ndarray, origin, voxel_m: float, robot_radius_m: float,
+              robot_height_m: float, unknown_policy: str = "optimistic", ground_z: float = 0.0,
+              ceiling_m: float | None = None) -> "InflatedGrid":
+        if unknown_policy not in ("optimistic", "pessimistic"):
+            raise ValueError(f"unknown_policy must be 'optimistic' or 'pessimistic', got {unknown_policy!r}")
+        grid = np.asarray(grid)
+        origin = np.asarray(origin, dtype=np.float64)
+        X, Y, Z = grid.shape
+        blocked = grid == OCCUPIED
+        if unknown_policy == "pessimistic":
+            blocked |= grid == UNKNOWN
+        inflated = np.zeros_like(blocked)
+        if blocked.any():
+            # Huge z spacing makes the 3D transform a per-layer 2D one; layers without any
+            # blocked voxel get distances far beyond the threshold.
+            dist = ndimage.distance_transform_edt(~blocked, sampling=(voxel_m, voxel_m, 1e6))
+            inflated = dist < robot_radius_m + voxel_m - 1e-9
+        n_up = int(np.ceil(robot_height_m / voxel_m - 1e-9))
+        # any inflation in layers k..k+n_up, via a cumulative sum along z (sky above is free)
+        padded = np.concatenate([inflated, np.zeros((X, Y, n_up + 1), bool)], axis=2)
+        csum = np.concatenate([np.zeros((X, Y, 1), np.int32), np.cumsum(padded, axis=2, dtype=np.int32)], axis=2)
+        air_ok = (csum[:, :, n_up + 1:n_up + 1 + Z] - csum[:, :, :Z]) == 0
+        k0 = int(np.floor((ground_z - origin[2]) / voxel_m + 1e-9))
+        k1 = int(np.floor((ground_z + robot_height_m - origin[2]) / voxel_m - 1e-6))
+        k0, k1 = max(k0, 0), min(k1, Z - 1)
+        ground_ok = ~inflated[:, :, k0:k1 + 1].any(axis=2) if k1 >= k0 else np.ones((X, Y), bool)
+        top = origin[2] + Z * voxel_m
+        ceiling_z = float(top - robot_height_m if ceiling_m is None else min(ceiling_m, top))
+        lo = np.array([origin[0], origin[1], ground_z])
+        hi = np.array([origin[0] + X * voxel_m, origin[1] + Y * voxel_m, ceiling_z])
+        return cls(air_ok=air_ok, ground_ok=ground_ok, origin=origin, voxel_m=float(voxel_m),
+                   ground_z=float(ground_z), ceiling_z=ceiling_z, lo=lo, hi=hi)
+
+    @classmethod
+    def from_request(cls, req) -> "InflatedGrid":
+        return cls.build(req.grid, req.origin, req.voxel_m, req.robot_radius_m, req.robot_height_m,
+                         req.unknown_policy, req.ground_z, req.ceiling_m)
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return self.air_ok.shape
+
+    def on_ground(self, z) -> np.ndarray:
+        return np.asarray(z) <= self.ground_z + self.snap_m
+
+    def is_valid(self, points: np.ndarray) -> np.ndarray:
+        """bool [N] for world positions [N, 3] (bottom centre of the body)."""
+        p = np.atleast_2d(np.asarray(points, dtype=np.float64))
+        inside = np.all((p >= self.lo - 1e-9) & (p <= self.hi + 1e-9), axis=1)
+        X, Y, Z = self.shape
+        idx = np.floor((p - self.origin) / self.voxel_m).astype(np.int64)
+        i = np.clip(idx[:, 0], 0, X - 1)
+        j = np.clip(idx[:, 1], 0, Y - 1)
+        k = np.clip(idx[:, 2], 0, Z - 1)
+        ground = self.on_ground(p[:, 2])
+        ok = np.where(ground, self.ground_ok[i, j], self.air_ok[i, j, k])
+        return ok & inside
+
+    def segment_points(self, a, b) -> np.ndarray:
+        """Points along a->b every half voxel, end points included."""
+        a = np.asarray(a, dtype=np.float64)
+        b = np.asarray(b, dtype=np.float64)
+        n = int(np.ceil(np.linalg.norm(b - a) / (0.5 * self.voxel_m))) + 1
+        t = np.linspace(0.0, 1.0, max(n, 2))[:, None]
+        return a + t * (b - a)
+
+    def segment_valid(self, a, b) -> bool:
+        return bool(self.is_valid(self.segment_points(a, b)).all())
+
+    def path_valid(self, waypoints: np.ndarray) -> np.ndarray:
+        """bool [N - 1]: validity of each segment of a polyline."""
+        w = np.asarray(waypoints, dtype=np.float64)
+        return np.array([self.segment_valid(w[i], w[i + 1]) for i in range(len(w) - 1)], dtype=bool)

@@ -1,0 +1,64 @@
+"""Lovasz-softmax and class weights against their definitions."""
+import numpy as np
+import torch
+
+from occrwkv.losses import (ce_lovasz, class_frequencies, class_weights, lovasz_softmax,
+                            lovasz_softmax_flat, occupancy_target)
+
+
+def test_lovasz_of_a_perfect_prediction_is_zero():
+    labels = torch.randint(0, 5, (500,))
+    logits = torch.nn.functional.one_hot(labels, 5).float() * 30.0
+    assert lovasz_softmax(logits, labels).item() < 1e-6
+
+
+def test_lovasz_of_hard_predictions_is_one_minus_mean_iou_over_present_classes():
+    g = torch.Generator().manual_seed(0)
+    labels = torch.randint(0, 4, (400,), generator=g)  # classes 0..3 present, 4 and 5 absent
+    pred = torch.randint(0, 6, (400,), generator=g)
+    probs = torch.nn.functional.one_hot(pred, 6).double()
+    ious = []
+    for c in labels.unique().tolist():
+        inter = ((pred == c) & (labels == c)).sum().item()
+        union = ((pred == c) | (labels == c)).sum().item()
+        ious.append(inter / union)
+    expected = 1.0 - float(np.mean(ious))
+    assert abs(lovasz_softmax_flat(probs, labels).item() - expected) < 1e-9
+
+
+def test_lovasz_skips_ignored_voxels_and_has_gradients():
+    logits = torch.randn(2, 3, 4, 4, requires_grad=True)
+    labels = torch.randint(0, 3, (2, 4, 4))
+    labels_ign = labels.clone()
+    labels_ign[0] = 255
+    full = lovasz_softmax(logits[1:], labels[1:])
+    part = lovasz_softmax(logits, labels_ign)
+    assert torch.allclose(full, part)
+    part.backward()
+    assert logits.grad[1].abs().sum() > 0 and logits.grad[0].abs().sum() == 0
+
+
+def test_ce_lovasz_of_an_all_ignored_target_is_zero():
+    logits = torch.randn(1, 20, 2, 2, 2, requires_grad=True)
+    ce, lz = ce_lovasz(logits, torch.full((1, 2, 2, 2), 255))
+    assert ce.item() == 0.0 and lz.item() == 0.0
+    (ce + lz).backward()
+
+
+def test_class_weights_are_inverse_log_counts_and_finite_for_unseen_classes():
+    w = class_weights([1e9, 1e3, 0.0], 3)
+    assert torch.allclose(w[:2], torch.tensor([1 / np.log(1e9 + 0.001), 1 / np.log(1e3 + 0.001)]).float())
+    assert torch.isfinite(w).all() and w[2] <= 1.0
+    assert torch.equal(class_weights(None, 4), torch.ones(4))
+
+
+def test_class_frequencies_count_voxels_and_points():
+    lab = np.array([[0, 1, 1], [255, 19, 0]], np.uint8)
+    sc, ss = class_frequencies([{"label": lab, "point_labels": np.array([0, 1, 1, 5])}] * 2, progress=False)
+    assert sc[0] == 4 and sc[1] == 4 and sc[19] == 2 and sum(sc) == 10
+    assert len(ss) == 19 and ss[0] == 4 and ss[4] == 2 and sum(ss) == 6
+
+
+def test_occupancy_target_maps_classes_to_occupied_and_keeps_ignore():
+    t = occupancy_target(torch.tensor([0, 1, 19, 255]))
+    assert t.tolist() == [0, 1, 1, 255]

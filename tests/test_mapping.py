@@ -1,0 +1,124 @@
+"""The world-frame voxel map: ray casting, ground handling, the predicted layer, local input."""
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from occnav.errors import ConfigError
+from occnav.grid import NAV_GRID, GridSpec, pose_matrix
+from occnav.mapping import MapConfig, VoxelMap, grid_pose_of
+from planners.api import FREE, OCCUPIED, UNKNOWN
+
+
+def _scan(points_sensor, pose, miss_dirs=np.zeros((0, 3)), max_range_m=30.0):
+    pts = np.zeros((len(points_sensor), 4), np.float32)
+    pts[:, :3] = points_sensor
+    return SimpleNamespace(points=pts, pose=pose, miss_dirs=np.asarray(miss_dirs, np.float32), max_range_m=max_range_m)
+
+
+def _wall_scan(height=0.6):
+    # a fan of horizontal rays from a sensor at (-5, 0, height) hitting a wall at x = 0.05
+    ys = np.linspace(-1.0, 1.0, 41)
+    pts = np.stack([np.full_like(ys, 5.05), ys, np.zeros_like(ys)], axis=1)
+    return _scan(pts, pose_matrix(-5.0, 0.0, height, 0.0))
+
+
+def test_ray_casting_marks_free_hit_and_unknown():
+    m = VoxelMap((-10, -10, 10, 10))
+    m.update(_wall_scan())
+    g, origin, voxel = m.planner_grid()
+    assert origin == (-10.0, -10.0, -0.1) and voxel == 0.2
+    ix = lambda x: int((x + 10) / 0.2)
+    iz = 3  # layer of z = 0.6 (0.5..0.7)
+    assert g[ix(0.05), 50, iz] == OCCUPIED            # the return's voxel
+    assert np.all(g[ix(-4.5):ix(-0.3), 50, iz] == FREE)  # traversed space
+    assert g[ix(2.0), 50, iz] == UNKNOWN               # behind the wall
+    assert g[ix(0.05), 90, iz] == UNKNOWN              # never swept
+    # one hit per voxel per scan: 41 rays over 2 m at 0.2 m -> 11 distinct voxel rows
+    assert int((g == OCCUPIED).sum()) == 11
+
+
+def test_misses_free_clears_after_enough_evidence():
+    m = VoxelMap((-10, -10, 10, 10))
+    m.update(_wall_scan())
+    # the wall vanished: rays through it without a return (max range 8 m)
+    dirs = np.tile([[1.0, 0.0, 0.0]], (5, 1))
+    for _ in range(3):
+        m.update(_scan(np.zeros((0, 3)), pose_matrix(-5.0, 0.0, 0.6, 0.0), miss_dirs=dirs, max_range_m=8.0))
+    g, _, _ = m.planner_grid()
+    assert g[50, 50, 3] == FREE
+    # log-odds: 0.85 - 3 * 0.4 < 0 -> free; after one miss it would still be occupied
+    m2 = VoxelMap((-10, -10, 10, 10))
+    m2.update(_wall_scan())
+    m2.update(_scan(np.zeros((0, 3)), pose_matrix(-5.0, 0.0, 0.6, 0.0), miss_dirs=dirs, max_range_m=8.0))
+    assert m2.planner_grid()[0][50, 50, 3] == OCCUPIED
+
+
+def test_ground_returns_are_not_obstacles():
+    m = VoxelMap((-10, -10, 10, 10))
+    # sensor 1 m up, rays down to the ground 3 m ahead
+    pts = np.array([[3.0, y, -1.0] for y in np.linspace(-0.5, 0.5, 6)])
+    m.update(_scan(pts, pose_matrix(0.0, 0.0, 1.0, 0.0)))
+    g, _, _ = m.planner_grid()
+    assert not np.any(g == OCCUPIED)
+    assert g[65, 50, 0] == FREE and m.ground[65, 50, 0]
+
+
+def test_prediction_replace_accumulate_and_observed_wins():
+    lab = np.zeros(NAV_GRID.dims, np.uint8)
+    lab[10, 64, 3] = 13   # building 2.1 m ahead, 0.6 m up (grid frame)
+    lab[20, 64, 0] = 9    # road: never an obstacle
+    lab[30, 64, 0] = 13   # in the ground layer: dropped (flat ground assumed)
+    m = VoxelMap((-10, -10, 10, 10))
+    n = m.insert_prediction(lab, NAV_GRID, (0.0, 0.0, 0.0, np.pi / 2))
+    assert n == 1
+    # yaw 90 deg: grid centre (2.1, 0.1, 0.6) -> world (-0.1, 2.1, 0.6) -> voxel (49, 60, 3)
+    (i, j, k), = np.argwhere(m.predicted)
+    assert (i, j, k) == (49, 60, 3)
+    assert m.planner_grid()[0][i, j, k] == OCCUPIED
+    # replace: a new empty prediction removes the old one
+    assert m.insert_prediction(np.zeros_like(lab), NAV_GRID, (0, 0, 0, 0)) == 0
+    acc = VoxelMap((-10, -10, 10, 10), MapConfig(prediction_policy="accumulate"))
+    acc.insert_prediction(lab, NAV_GRID, (0, 0, 0, 0))
+    lab2 = np.zeros_like(lab)
+    lab2[12, 64, 3] = 13
+    assert acc.insert_prediction(lab2, NAV_GRID, (0, 0, 0, 0)) == 2
+    # observed free beats a prediction unless observed_wins is off
+    for wins, expect in ((True, FREE), (False, OCCUPIED)):
+        mm = VoxelMap((-10, -10, 10, 10), MapConfig(observed_wins=wins))
+        # a ray at z = 0.8 from x = -5 to x = 4 observes voxel (50, 50, 4) free
+        mm.update(_scan(np.array([[9.0, 0.0, 0.0]]), pose_matrix(-5.0, 0.0, 0.8, 0.0)))
+        pred = np.zeros_like(lab)
+        pred[25, 64, 4] = 13  # grid centre (5.1, 0.1, 0.8) at x = -5 -> world (0.1, 0.1, 0.8)
+        mm.insert_prediction(pred, NAV_GRID, (-5.0, 0.0, 0.0, 0.0))
+        (i, j, k), = np.argwhere(mm.predicted)
+        assert (i, j, k) == (50, 50, 4) and mm.observed[i, j, k]
+        assert mm.planner_grid()[0][i, j, k] == expect
+
+
+def test_local_input_single_scan_in_footprint_frame():
+    m = VoxelMap((-10, -10, 10, 10))
+    T = pose_matrix(2.0, 3.0, 0.5, 0.3)
+    # a return 4 m ahead at ground level (sensor z -0.5) and one 1 m up
+    s = _scan(np.array([[4.1, 0.1, -0.5], [4.1, 0.1, 0.5]]), T)
+    pts, occ, pose = m.local_input(s)
+    assert pose == pytest.approx((2.0, 3.0, 0.0, 0.3))
+    assert pts[:, 2].tolist() == pytest.approx([0.0, 1.0])
+    assert occ.shape == NAV_GRID.dims and occ.sum() == 2
+    assert occ[20, 64, 0] and occ[20, 64, 5]
+
+
+def test_grid_pose_and_bad_config():
+    assert grid_pose_of(pose_matrix(1, 2, 3, -0.7)) == pytest.approx((1, 2, 0, -0.7))
+    with pytest.raises(ConfigError, match="prediction_policy"):
+        MapConfig(prediction_policy="sometimes")
+    with pytest.raises(ConfigError, match="map.bogus"):
+        MapConfig.from_dict({"bogus": 1}, "x.yaml")
+    with pytest.raises(ConfigError, match="unknown_policy"):
+        VoxelMap((0, 0, 1, 1)).planner_grid("maybe")
+
+
+def test_map_dims_round_up_to_whole_voxels():
+    m = VoxelMap((0, 0, 1.05, 2.0))
+    assert m.dims == (6, 10, 16)
+    assert isinstance(m.grid, GridSpec)

@@ -1,0 +1,119 @@
+"""Training: two steps on two tiny frames, exact resume, NaN stop, DDP on gloo."""
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import occrwkv
+from occnav.cli import main
+from occrwkv.data import io
+from occrwkv.train import TrainingDiverged, train
+from test_semkitti_io import write_tiny_dataset
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    return write_tiny_dataset(tmp_path_factory.mktemp("train") / "data", {"00": 2, "01": 1}, seed=2)
+
+
+def _params(model) -> dict[str, torch.Tensor]:
+    return {k: v.detach().clone() for k, v in model.state_dict().items()}
+
+
+def test_two_steps_write_checkpoints_and_logs(data, tmp_path):
+    torch.manual_seed(0)
+    init = _params(occrwkv.build("occrwkv", "tiny"))
+    r = train("occrwkv", "tiny", data, tmp_path, epochs=1, batch_size=1, seed=0, progress=False)
+    assert r.step == 2 and r.epochs_done == 1 and not r.stopped_early
+    for name in ("last.pt", "best.pt", "last_state.pt", "steps.csv", "epochs.csv"):
+        assert (tmp_path / name).is_file()
+    steps = list(csv.DictReader(open(tmp_path / "steps.csv")))
+    assert [int(s["step"]) for s in steps] == [1, 2] and all(np.isfinite(float(s["loss"])) for s in steps)
+    epochs = list(csv.DictReader(open(tmp_path / "epochs.csv")))
+    assert 0.0 <= float(epochs[0]["val_iou"]) <= 1.0
+    loaded = occrwkv.load_checkpoint(tmp_path / "last.pt")
+    after = _params(loaded)
+    assert any(not torch.equal(init[k], after[k]) for k in init if init[k].is_floating_point())
+    assert all(torch.equal(after[k], v) for k, v in _params(r.model).items())
+    # class frequencies of the training split went into the model config (loss weights)
+    assert loaded.cfg.sc_class_freq is not None and loaded.cfg.sc_class_freq[9] > 0  # road voxels
+    assert loaded.checkpoint_meta["step"] == 2
+
+
+def test_resume_mid_epoch_restores_optimiser_and_step(data, tmp_path):
+    straight = train("sconet", "tiny", data, tmp_path / "a", epochs=2, batch_size=1, seed=1, progress=False)
+    first = train("sconet", "tiny", data, tmp_path / "b", epochs=2, batch_size=1, seed=1, max_steps=3,
+                  progress=False)
+    assert first.stopped_early and first.step == 3
+    state = torch.load(tmp_path / "b" / "last_state.pt", weights_only=False)
+    assert (state["epoch"], state["batch_in_epoch"], state["step"]) == (1, 1, 3)
+    assert next(iter(state["optimizer"]["state"].values()))["step"] == 3
+    assert state["scheduler"]["last_epoch"] == 1
+    resumed = train("sconet", "tiny", data, tmp_path / "b", epochs=2, batch_size=1, seed=1, resume=True,
+                    progress=False)
+    assert resumed.step == 4 and resumed.epochs_done == 2
+    a, b = _params(straight.model), _params(resumed.model)
+    for k in a:
+        assert torch.allclose(a[k].float(), b[k].float(), atol=1e-6), k
+    steps = [int(s["step"]) for s in csv.DictReader(open(tmp_path / "b" / "steps.csv"))]
+    assert steps == [1, 2, 3, 4]
+
+
+def test_nan_loss_stops_and_keeps_last_checkpoint(data, tmp_path, capsys):
+    import shutil
+
+    local = tmp_path / "data"
+    shutil.copytree(data, local)
+    out = tmp_path / "run"
+    train("occrwkv", "tiny", local, out, epochs=1, batch_size=1, progress=False)
+    before = (out / "last.pt").read_bytes(), (out / "last_state.pt").read_bytes()
+    path = io.frame_path(local, "00", "velodyne", 0, ".bin")
+    pts = io.read_points(path)
+    pts[:, 3] = np.nan  # a corrupt scan (OccRWKV reads the intensity; SCONet only occupancy)
+    io.write_points(path, pts)
+    with pytest.raises(TrainingDiverged, match="loss is nan"):
+        train("occrwkv", "tiny", local, out, epochs=2, batch_size=1, resume=True, progress=False)
+    assert ((out / "last.pt").read_bytes(), (out / "last_state.pt").read_bytes()) == before
+    rc = main(["train", "--model", "occrwkv", "--config", "tiny", "--data", str(local), "--out", str(out),
+               "--epochs", "2", "--batch-size", "1", "--resume"])
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert rc == 2 and last.startswith("occnav train: error: loss is nan") and "last.pt" in last
+
+
+DDP_SCRIPT = textwrap.dedent("""
+    import os, sys, torch
+    from occrwkv.train import train
+    data, out = sys.argv[1], sys.argv[2]
+    r = train("sconet", "tiny", data, out, epochs=1, batch_size=1, seed=0, max_steps=1, progress=False)
+    # parameters only: BatchNorm running stats are per rank until DDP's next forward broadcasts them
+    torch.save({k: v.detach() for k, v in r.model.named_parameters()},
+               os.path.join(out, f"rank{os.environ['RANK']}.pt"))
+""")
+
+
+def test_ddp_gloo_one_step_two_processes(data, tmp_path):
+    script = tmp_path / "ddp_step.py"
+    script.write_text(DDP_SCRIPT)
+    out = tmp_path / "out"
+    out.mkdir()
+    env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH=str(ROOT))
+    proc = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
+                           str(script), str(data), str(out)], env=env, capture_output=True, text=True,
+                          timeout=240)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    r0, r1 = (torch.load(out / f"rank{i}.pt") for i in (0, 1))
+    torch.manual_seed(0)
+    init = dict(occrwkv.build("sconet", "tiny").named_parameters())
+    assert set(r0) == set(init) and all(torch.equal(r0[k], r1[k]) for k in r0)
+    assert any(not torch.equal(r0[k], init[k].detach()) for k in r0)
+    assert (out / "last.pt").is_file()

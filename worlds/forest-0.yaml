@@ -1,0 +1,128 @@
+name: forest-0
+description: trees with canopies, bushes, hedges and logs on grass patches
+family: forest
+seed: 0
+bounds: [-12.0, -12.0, 12.0, 12.0]
+ground: other-ground
+start: [-9.5, 0.55]
+goal: [9.5, -0.92]
+objects:
+  - {shape: box, class: terrain, center: [-11.6, 7.52, 0.025], size: [7.56, 6.03, 0.05], yaw: 2.292}
+  - {shape: box, class: terrain, center: [1.05, 10.44, 0.025], size: [7.08, 3.01, 0.05], yaw: 2.694}
+  - {shape: box, class: terrain, center: [-11.19, 5.51, 0.025], size: [3.88, 7.32, 0.05], yaw: 1.701}
+  - {shape: box, class: terrain, center: [-4.81, -1.86, 0.025], size: [3.14, 3.62, 0.05], yaw: 2.107}
+  - {shape: box, class: terrain, center: [3.53, 2.77, 0.025], size: [4.92, 7.99, 0.05], yaw: 3.081}
+  - {shape: box, class: terrain, center: [4.45, 3.61, 0.025], size: [6.44, 4.94, 0.05], yaw: 0.424}
+  - {shape: box, class: terrain, center: [5.32, 0.61, 0.025], size: [4.55, 5.43, 0.05], yaw: 2.794}
+  - {shape: cylinder, class: trunk, center: [9.98, -3.27, 1.743], radius: 0.214, height: 3.486}
+  - {shape: sphere, class: vegetation, center: [9.98, -3.27, 4.29], radius: 1.338}
+  - {shape: cylinder, class: trunk, center: [-2.49, 8.98, 1.105], radius: 0.145, height: 2.21}
+  - {shape: sphere, class: vegetation, center: [-2.49, 8.98, 3.31], radius: 1.833}
+  - {shape: cylinder, class: trunk, center: [6.6, -5.99, 0.467], radius: 0.275, height: 0.934}
+  - {shape: sphere, class: vegetation, center: [6.6, -5.99, 1.19], radius: 0.43}
+  - {shape: cylinder, class: trunk, center: [-1.14, 6.82, 0.481], radius: 0.146, height: 0.962}
+  - {shape: sphere, class: vegetation, center: [-1.14, 6.82, 1.23], radius: 0.44}
+  - {shape: sphere, class: vegetation, center: [-9.41, 1.85, 3.66], radius: 1.942}
+  - {shape: cylinder, class: trunk, center: [-3.1, -9.07, 1.55], radius: 0.226, height: 3.101}
+  - {shape: sphere, class: vegetation, center: [-3.1, -9.07, 4.27], radius: 1.955}
+  - {shape: cylinder, class: trunk, center: [-0.0, -1.72, 2.186], radius: 0.224, height: 4.372}
+  - {shape: sphere, class: vegetation, center: [-0.0, -1.72, 5.25], radius: 1.46}
+  - {shape: cylinder, class: trunk, center: [5.93, -0.06, 1.518], radius: 0.206, height: 3.037}
+  - {shape: sphere, class: vegetation, center: [5.93, -0.06, 4.08], radius: 1.734}
+  - {shape: cylinder, class: trunk, center: [4.86, 9.94, 2.159], radius: 0.123, height: 4.319}
+  - {shape: sphere, class: vegetation, center: [4.86, 9.94, 5.5], radius: 1.968}
+  - {shape: cylinder, class: trunk, center: [-11.16, 8.36, 1.186], radius: 0.296, height: 2.372}
+  - {shape: sphere, class: vegetation, center: [-11.16, 8.36, 3.56], radius: 1.973}
+  - {shape: cylinder, class: trunk, center: [8.97, 7.41, 0.56], radius: 0.196, height: 1.121}
+  - {shape: sphere, class: vegetation, center: [8.97, 7.41, 1.47], radius: 0.585}
+  - {shape: cylinder, class: trunk, center: [-5.38, 0.9, 1.051], radius: 0.189, height: 2.101}
+  - {shape: sphere, class: vegetation, center: [-5.38, 0.9, 3.14], radius: 1.732}
+  - {shape: cylinder, class: trunk, center: [2.63, -10.85, 0.552], radius: 0.244, height: 1.103}
+  - {shape: sphere, class: vegetation, center: [2.63, -10.85, 1.4], radius: 0.503}
+  - {shape: cylinder, class: trunk, center: [9.87, -9.98, 0.469], radius: 0.268, height: 0.938}
+  - {shape: sphere, class: vegetation, center: [9.87, -9.98, 1.23], radius: 0.486}
+  - {shape: cylinder, class: trunk, center: [10.72, 1.43, 0.578], radius: 0.152, height: 1.155}
+  - {shape: sphere, class: vegetation, center: [10.72, 1.43, 1.42], radius: 0.445}
+  - {shape: cylinder, class: trunk, center: [-8.64, -4.87, 2.012], radius: 0.217, height: 4.024}
+  - {shape: sphere, class: vegetation, center: [-8.64, -4.87, 4.96], radius: 1.56}
+  - {shape: cylinder, class: trunk, center: [-4.87, -2.0, 2.199], radius: 0.264, height: 4.398}
+  - {shape: sphere, class: vegetation, center: [-4.87, -2.0, 5.22], radius: 1.369}
+  - {shape: cylinder, class: trunk, center: [1.21, 2.16, 0.481], radius: 0.27, height: 0.963}
+  - {shape: sphere, class: vegetation, center: [1.21, 2.16, 1.31], radius: 0.582}
+  - {shape: cylinder, class: trunk, center: [-10.51, 7.42, 1.012], radius: 0.183, height: 2.025}
+  - {shape: sphere, class: vegetation, center: [-10.51, 7.42, 2.84], radius: 1.365}
+  - {shape: cylinder, class: trunk, center: [-9.69, 3.51, 2.18], radius: 0.155, height: 4.36}
+  - {shape: sphere, class: vegetation, center: [-9.69, 3.51, 5.04], radius: 1.127}
+  - {shape: cylinder, class: trunk, center: [8.39, -10.13, 1.611], radius: 0.176, height: 3.222}
+  - {shape: sphere, class: vegetation, center: [8.39, -10.13, 4.41], radius: 1.976}
+  - {shape: cylinder, class: trunk, center: [6.34, -4.4, 2.102], radius: 0.154, height: 4.203}
+  - {shape: sphere, class: vegetation, center: [6.34, -4.4, 5.11], radius: 1.511}
+  - {shape: cylinder, class: trunk, center: [-3.58, 11.38, 0.576], radius: 0.163, height: 1.152}
+  - {shape: sphere, class: vegetation, center: [-3.58, 11.38, 1.49], radius: 0.562}
+  - {shape: cylinder, class: trunk, center: [3.86, 10.54, 2.076], radius: 0.285, height: 4.152}
+  - {shape: sphere, class: vegetation, center: [3.86, 10.54, 4.9], radius: 1.247}
+  - {shape: cylinder, class: trunk, center: [-8.25, 3.91, 0.479], radius: 0.243, height: 0.958}
+  - {shape: sphere, class: vegetation, center: [-8.25, 3.91, 1.31], radius: 0.582}
+  - {shape: cylinder, class: trunk, center: [1.41, 1.8, 1.654], radius: 0.139, height: 3.309}
+  - {shape: sphere, class: vegetation, center: [1.41, 1.8, 3.96], radius: 1.089}
+  - {shape: cylinder, class: trunk, center: [11.08, 1.64, 2.223], radius: 0.101, height: 4.446}
+  - {shape: sphere, class: vegetation, center: [11.08, 1.64, 5.4], radius: 1.59}
+  - {shape: cylinder, class: trunk, center: [-4.15, -7.19, 0.516], radius: 0.235, height: 1.031}
+  - {shape: sphere, class: vegetation, center: [-4.15, -7.19, 1.34], radius: 0.52}
+  - {shape: cylinder, class: trunk, center: [10.64, -9.84, 1.222], radius: 0.2, height: 2.443}
+  - {shape: sphere, class: vegetation, center: [10.64, -9.84, 3.28], radius: 1.388}
+  - {shape: cylinder, class: trunk, center: [-10.05, 5.2, 2.092], radius: 0.118, height: 4.184}
+  - {shape: sphere, class: vegetation, center: [-10.05, 5.2, 5.07], radius: 1.472}
+  - {shape: cylinder, class: trunk, center: [9.49, 6.12, 0.415], radius: 0.283, height: 0.829}
+  - {shape: sphere, class: vegetation, center: [9.49, 6.12, 1.08], radius: 0.414}
+  - {shape: cylinder, class: trunk, center: [8.48, 3.08, 0.535], radius: 0.199, height: 1.069}
+  - {shape: sphere, class: vegetation, center: [8.48, 3.08, 1.35], radius: 0.464}
+  - {shape: cylinder, class: trunk, center: [4.85, -0.91, 1.116], radius: 0.201, height: 2.232}
+  - {shape: sphere, class: vegetation, center: [4.85, -0.91, 3.18], radius: 1.579}
+  - {shape: cylinder, class: trunk, center: [-6.96, 7.09, 1.229], radius: 0.198, height: 2.457}
+  - {shape: sphere, class: vegetation, center: [-6.96, 7.09, 3.64], radius: 1.963}
+  - {shape: cylinder, class: trunk, center: [6.92, -0.43, 1.819], radius: 0.263, height: 3.638}
+  - {shape: sphere, class: vegetation, center: [6.92, -0.43, 4.79], radius: 1.914}
+  - {shape: sphere, class: vegetation, center: [-2.84, -4.19, 0.36], radius: 0.901}
+  - {shape: sphere, class: vegetation, center: [-0.35, -1.86, 0.27], radius: 0.869}
+  - {shape: sphere, class: vegetation, center: [5.0, 6.94, 0.12], radius: 0.452}
+  - {shape: sphere, class: vegetation, center: [7.12, -6.59, -0.03], radius: 0.593}
+  - {shape: sphere, class: vegetation, center: [0.99, -9.3, -0.01], radius: 0.65}
+  - {shape: sphere, class: vegetation, center: [5.87, 8.45, -0.08], radius: 0.4}
+  - {shape: sphere, class: vegetation, center: [7.71, 11.56, 0.24], radius: 0.822}
+  - {shape: sphere, class: vegetation, center: [11.51, 11.38, 0.03], radius: 0.654}
+  - {shape: sphere, class: vegetation, center: [-4.95, 6.42, 0.08], radius: 0.821}
+  - {shape: sphere, class: vegetation, center: [-2.61, -10.23, 0.02], radius: 0.456}
+  - {shape: sphere, class: vegetation, center: [-1.83, 2.07, -0.14], radius: 0.657}
+  - {shape: sphere, class: vegetation, center: [4.42, 7.77, 0.31], radius: 0.96}
+  - {shape: sphere, class: vegetation, center: [-11.03, 5.08, 0.07], radius: 0.75}
+  - {shape: sphere, class: vegetation, center: [0.77, 7.52, 0.36], radius: 0.896}
+  - {shape: sphere, class: vegetation, center: [-7.9, -2.6, 0.14], radius: 0.61}
+  - {shape: sphere, class: vegetation, center: [2.12, -8.94, 0.14], radius: 0.664}
+  - {shape: sphere, class: vegetation, center: [-7.43, 8.71, 0.05], radius: 0.568}
+  - {shape: sphere, class: vegetation, center: [9.57, -9.94, 0.13], radius: 0.691}
+  - {shape: sphere, class: vegetation, center: [-7.79, 4.2, -0.03], radius: 0.597}
+  - {shape: sphere, class: vegetation, center: [10.65, -7.22, 0.03], radius: 0.598}
+  - {shape: sphere, class: vegetation, center: [-8.08, 9.2, 0.1], radius: 0.414}
+  - {shape: sphere, class: vegetation, center: [-6.66, 1.39, -0.21], radius: 0.734}
+  - {shape: sphere, class: vegetation, center: [5.2, 3.51, 0.11], radius: 0.828}
+  - {shape: sphere, class: vegetation, center: [-6.09, 1.79, -0.01], radius: 0.444}
+  - {shape: sphere, class: vegetation, center: [10.17, -8.35, 0.11], radius: 0.995}
+  - {shape: sphere, class: vegetation, center: [-8.72, -4.5, 0.16], radius: 0.818}
+  - {shape: sphere, class: vegetation, center: [-3.8, -6.27, 0.26], radius: 0.941}
+  - {shape: sphere, class: vegetation, center: [-0.56, -5.85, -0.19], radius: 0.751}
+  - {shape: sphere, class: vegetation, center: [1.92, -7.41, 0.16], radius: 0.411}
+  - {shape: sphere, class: vegetation, center: [-1.15, -2.53, -0.06], radius: 0.464}
+  - {shape: sphere, class: vegetation, center: [3.45, 5.42, -0.21], radius: 0.849}
+  - {shape: sphere, class: vegetation, center: [0.48, -1.76, -0.17], radius: 0.612}
+  - {shape: sphere, class: vegetation, center: [10.68, -8.1, 0.15], radius: 0.516}
+  - {shape: sphere, class: vegetation, center: [-2.61, -0.8, 0.25], radius: 0.893}
+  - {shape: sphere, class: vegetation, center: [8.09, 6.18, 0.15], radius: 0.808}
+  - {shape: sphere, class: vegetation, center: [7.75, -7.7, 0.21], radius: 0.948}
+  - {shape: sphere, class: vegetation, center: [-1.78, -2.48, -0.07], radius: 0.452}
+  - {shape: box, class: vegetation, center: [6.13, -8.1, 0.896], size: [3.02, 0.73, 1.793], yaw: 0.832}
+  - {shape: box, class: vegetation, center: [4.63, -6.54, 0.787], size: [5.35, 0.98, 1.573], yaw: 3.08}
+  - {shape: box, class: trunk, center: [7.73, 7.42, 0.2], size: [4.33, 0.4, 0.4], yaw: 2.791}
+  - {shape: box, class: trunk, center: [2.1, -3.16, 0.2], size: [3.58, 0.4, 0.4], yaw: 0.712}
+  - {shape: box, class: trunk, center: [4.44, -7.26, 0.2], size: [3.73, 0.4, 0.4], yaw: 1.684}
+  - {shape: box, class: trunk, center: [2.75, 5.73, 0.2], size: [2.33, 0.4, 0.4], yaw: 1.963}

@@ -1,0 +1,124 @@
+name: forest-1
+description: trees with canopies, bushes, hedges and logs on grass patches
+family: forest
+seed: 1
+bounds: [-12.0, -12.0, 12.0, 12.0]
+ground: other-ground
+start: [-9.5, 0.05]
+goal: [9.5, 1.8]
+objects:
+  - {shape: box, class: terrain, center: [10.77, -4.52, 0.025], size: [5.12, 7.14, 0.05], yaw: 1.286}
+  - {shape: box, class: terrain, center: [1.19, -11.34, 0.025], size: [6.77, 5.69, 0.05], yaw: 1.036}
+  - {shape: box, class: terrain, center: [6.92, -4.72, 0.025], size: [5.27, 3.67, 0.05], yaw: 1.266}
+  - {shape: box, class: terrain, center: [-7.12, -5.7, 0.025], size: [6.75, 4.4, 0.05], yaw: 1.524}
+  - {shape: box, class: terrain, center: [11.54, 11.08, 0.025], size: [6.62, 5.71, 0.05], yaw: 0.87}
+  - {shape: box, class: terrain, center: [-8.14, 11.28, 0.025], size: [5.58, 3.58, 0.05], yaw: 1.959}
+  - {shape: cylinder, class: trunk, center: [6.36, 2.6, 0.506], radius: 0.283, height: 1.011}
+  - {shape: sphere, class: vegetation, center: [6.36, 2.6, 1.31], radius: 0.492}
+  - {shape: cylinder, class: trunk, center: [-10.07, 3.25, 1.325], radius: 0.271, height: 2.65}
+  - {shape: sphere, class: vegetation, center: [-10.07, 3.25, 3.75], radius: 1.84}
+  - {shape: cylinder, class: trunk, center: [0.22, 0.25, 0.564], radius: 0.251, height: 1.128}
+  - {shape: sphere, class: vegetation, center: [0.22, 0.25, 1.45], radius: 0.537}
+  - {shape: cylinder, class: trunk, center: [6.6, -7.09, 0.416], radius: 0.26, height: 0.833}
+  - {shape: sphere, class: vegetation, center: [6.6, -7.09, 1.18], radius: 0.571}
+  - {shape: cylinder, class: trunk, center: [8.31, 8.66, 0.401], radius: 0.194, height: 0.803}
+  - {shape: sphere, class: vegetation, center: [8.31, 8.66, 1.12], radius: 0.529}
+  - {shape: cylinder, class: trunk, center: [5.06, 7.72, 0.528], radius: 0.156, height: 1.056}
+  - {shape: sphere, class: vegetation, center: [5.06, 7.72, 1.39], radius: 0.561}
+  - {shape: cylinder, class: trunk, center: [10.66, -8.04, 1.528], radius: 0.196, height: 3.057}
+  - {shape: sphere, class: vegetation, center: [10.66, -8.04, 4.01], radius: 1.59}
+  - {shape: cylinder, class: trunk, center: [-10.94, 3.99, 2.107], radius: 0.284, height: 4.214}
+  - {shape: sphere, class: vegetation, center: [-10.94, 3.99, 5.21], radius: 1.66}
+  - {shape: cylinder, class: trunk, center: [-5.85, 6.18, 1.078], radius: 0.142, height: 2.157}
+  - {shape: sphere, class: vegetation, center: [-5.85, 6.18, 3.25], radius: 1.825}
+  - {shape: cylinder, class: trunk, center: [-7.72, -2.87, 1.223], radius: 0.163, height: 2.446}
+  - {shape: sphere, class: vegetation, center: [-7.72, -2.87, 3.28], radius: 1.396}
+  - {shape: cylinder, class: trunk, center: [-11.37, -5.46, 0.527], radius: 0.184, height: 1.053}
+  - {shape: sphere, class: vegetation, center: [-11.37, -5.46, 1.34], radius: 0.476}
+  - {shape: cylinder, class: trunk, center: [5.18, 3.54, 1.79], radius: 0.186, height: 3.58}
+  - {shape: sphere, class: vegetation, center: [5.18, 3.54, 4.67], radius: 1.81}
+  - {shape: cylinder, class: trunk, center: [-3.64, 1.0, 1.304], radius: 0.139, height: 2.608}
+  - {shape: sphere, class: vegetation, center: [-3.64, 1.0, 3.36], radius: 1.257}
+  - {shape: cylinder, class: trunk, center: [-9.82, -5.57, 1.161], radius: 0.253, height: 2.322}
+  - {shape: sphere, class: vegetation, center: [-9.82, -5.57, 3.15], radius: 1.376}
+  - {shape: cylinder, class: trunk, center: [-1.82, 3.79, 2.05], radius: 0.191, height: 4.099}
+  - {shape: sphere, class: vegetation, center: [-1.82, 3.79, 5.14], radius: 1.726}
+  - {shape: cylinder, class: trunk, center: [-3.1, -1.19, 0.441], radius: 0.174, height: 0.881}
+  - {shape: sphere, class: vegetation, center: [-3.1, -1.19, 1.16], radius: 0.457}
+  - {shape: cylinder, class: trunk, center: [-4.27, -4.3, 1.968], radius: 0.215, height: 3.937}
+  - {shape: sphere, class: vegetation, center: [-4.27, -4.3, 5.01], radius: 1.791}
+  - {shape: cylinder, class: trunk, center: [5.96, 2.23, 1.625], radius: 0.284, height: 3.251}
+  - {shape: sphere, class: vegetation, center: [5.96, 2.23, 3.9], radius: 1.077}
+  - {shape: cylinder, class: trunk, center: [-0.27, -6.6, 1.981], radius: 0.127, height: 3.963}
+  - {shape: sphere, class: vegetation, center: [-0.27, -6.6, 4.74], radius: 1.295}
+  - {shape: cylinder, class: trunk, center: [6.18, 0.59, 1.502], radius: 0.13, height: 3.004}
+  - {shape: sphere, class: vegetation, center: [6.18, 0.59, 3.78], radius: 1.295}
+  - {shape: cylinder, class: trunk, center: [7.98, -8.64, 0.478], radius: 0.247, height: 0.957}
+  - {shape: sphere, class: vegetation, center: [7.98, -8.64, 1.22], radius: 0.446}
+  - {shape: cylinder, class: trunk, center: [7.85, -2.53, 1.867], radius: 0.295, height: 3.734}
+  - {shape: sphere, class: vegetation, center: [7.85, -2.53, 4.65], radius: 1.522}
+  - {shape: cylinder, class: trunk, center: [-4.39, -2.4, 0.598], radius: 0.288, height: 1.195}
+  - {shape: sphere, class: vegetation, center: [-4.39, -2.4, 1.53], radius: 0.552}
+  - {shape: cylinder, class: trunk, center: [-3.22, 3.25, 1.63], radius: 0.176, height: 3.26}
+  - {shape: sphere, class: vegetation, center: [-3.22, 3.25, 3.87], radius: 1.017}
+  - {shape: cylinder, class: trunk, center: [-0.15, 10.85, 1.553], radius: 0.157, height: 3.107}
+  - {shape: sphere, class: vegetation, center: [-0.15, 10.85, 3.83], radius: 1.209}
+  - {shape: cylinder, class: trunk, center: [9.32, -11.11, 1.328], radius: 0.161, height: 2.655}
+  - {shape: sphere, class: vegetation, center: [9.32, -11.11, 3.76], radius: 1.849}
+  - {shape: cylinder, class: trunk, center: [2.43, 7.04, 1.951], radius: 0.226, height: 3.902}
+  - {shape: sphere, class: vegetation, center: [2.43, 7.04, 4.52], radius: 1.026}
+  - {shape: cylinder, class: trunk, center: [-1.22, -2.95, 0.445], radius: 0.195, height: 0.889}
+  - {shape: sphere, class: vegetation, center: [-1.22, -2.95, 1.2], radius: 0.512}
+  - {shape: cylinder, class: trunk, center: [-2.58, 6.71, 1.915], radius: 0.221, height: 3.831}
+  - {shape: sphere, class: vegetation, center: [-2.58, 6.71, 4.79], radius: 1.602}
+  - {shape: cylinder, class: trunk, center: [-4.88, 6.5, 0.593], radius: 0.15, height: 1.185}
+  - {shape: sphere, class: vegetation, center: [-4.88, 6.5, 1.49], radius: 0.508}
+  - {shape: cylinder, class: trunk, center: [6.3, 0.67, 0.437], radius: 0.222, height: 0.875}
+  - {shape: sphere, class: vegetation, center: [6.3, 0.67, 1.2], radius: 0.535}
+  - {shape: cylinder, class: trunk, center: [1.62, -7.85, 0.502], radius: 0.29, height: 1.004}
+  - {shape: sphere, class: vegetation, center: [1.62, -7.85, 1.26], radius: 0.429}
+  - {shape: cylinder, class: trunk, center: [5.0, -5.14, 0.435], radius: 0.127, height: 0.87}
+  - {shape: sphere, class: vegetation, center: [5.0, -5.14, 1.13], radius: 0.438}
+  - {shape: cylinder, class: trunk, center: [0.85, -1.13, 1.996], radius: 0.291, height: 3.991}
+  - {shape: sphere, class: vegetation, center: [0.85, -1.13, 4.99], radius: 1.672}
+  - {shape: cylinder, class: trunk, center: [7.94, 10.09, 0.472], radius: 0.105, height: 0.944}
+  - {shape: sphere, class: vegetation, center: [7.94, 10.09, 1.2], radius: 0.419}
+  - {shape: cylinder, class: trunk, center: [2.29, -5.51, 0.42], radius: 0.153, height: 0.839}
+  - {shape: sphere, class: vegetation, center: [2.29, -5.51, 1.17], radius: 0.548}
+  - {shape: cylinder, class: trunk, center: [3.47, 2.45, 1.857], radius: 0.107, height: 3.713}
+  - {shape: sphere, class: vegetation, center: [3.47, 2.45, 4.41], radius: 1.156}
+  - {shape: sphere, class: vegetation, center: [-10.04, -6.81, -0.0], radius: 0.412}
+  - {shape: sphere, class: vegetation, center: [9.23, -4.4, -0.19], radius: 0.678}
+  - {shape: sphere, class: vegetation, center: [-10.52, -9.77, 0.34], radius: 0.896}
+  - {shape: sphere, class: vegetation, center: [-3.89, -8.83, -0.02], radius: 0.852}
+  - {shape: sphere, class: vegetation, center: [8.99, -1.95, -0.15], radius: 0.604}
+  - {shape: sphere, class: vegetation, center: [2.94, -9.2, -0.21], radius: 0.956}
+  - {shape: sphere, class: vegetation, center: [-9.79, 3.16, 0.09], radius: 0.68}
+  - {shape: sphere, class: vegetation, center: [7.38, 6.88, 0.14], radius: 0.419}
+  - {shape: sphere, class: vegetation, center: [4.63, -8.07, -0.23], radius: 0.802}
+  - {shape: sphere, class: vegetation, center: [11.15, 3.5, 0.16], radius: 0.439}
+  - {shape: sphere, class: vegetation, center: [6.13, -10.43, -0.11], radius: 0.61}
+  - {shape: sphere, class: vegetation, center: [1.21, 1.38, 0.03], radius: 0.566}
+  - {shape: sphere, class: vegetation, center: [1.82, 11.2, 0.01], radius: 0.655}
+  - {shape: sphere, class: vegetation, center: [-10.66, -2.75, 0.08], radius: 0.902}
+  - {shape: sphere, class: vegetation, center: [-6.0, -2.42, 0.28], radius: 0.772}
+  - {shape: sphere, class: vegetation, center: [2.04, -10.43, -0.21], radius: 0.789}
+  - {shape: sphere, class: vegetation, center: [-8.69, 11.61, -0.16], radius: 0.527}
+  - {shape: sphere, class: vegetation, center: [-10.6, 3.36, -0.17], radius: 0.62}
+  - {shape: sphere, class: vegetation, center: [-10.08, -5.48, 0.05], radius: 0.441}
+  - {shape: sphere, class: vegetation, center: [-5.59, -5.2, 0.24], radius: 0.883}
+  - {shape: sphere, class: vegetation, center: [-8.96, 7.35, 0.24], radius: 0.848}
+  - {shape: sphere, class: vegetation, center: [3.05, -7.28, -0.07], radius: 0.507}
+  - {shape: sphere, class: vegetation, center: [0.53, -0.5, 0.05], radius: 0.696}
+  - {shape: sphere, class: vegetation, center: [6.69, -5.33, 0.18], radius: 0.528}
+  - {shape: sphere, class: vegetation, center: [-4.71, -7.81, 0.03], radius: 0.709}
+  - {shape: sphere, class: vegetation, center: [2.95, -0.04, -0.17], radius: 0.626}
+  - {shape: sphere, class: vegetation, center: [-10.76, 7.86, 0.24], radius: 0.9}
+  - {shape: sphere, class: vegetation, center: [3.95, -8.15, 0.01], radius: 0.954}
+  - {shape: box, class: vegetation, center: [-0.85, 2.65, 0.582], size: [4.52, 0.87, 1.163], yaw: 1.11}
+  - {shape: box, class: vegetation, center: [0.61, -1.45, 0.777], size: [3.49, 0.99, 1.553], yaw: 2.617}
+  - {shape: box, class: vegetation, center: [-2.0, 8.9, 0.579], size: [6.25, 0.99, 1.158], yaw: 1.499}
+  - {shape: box, class: trunk, center: [1.82, -5.5, 0.2], size: [2.3, 0.4, 0.4], yaw: 1.497}
+  - {shape: box, class: trunk, center: [2.23, -2.55, 0.2], size: [4.96, 0.4, 0.4], yaw: 1.275}
+  - {shape: box, class: trunk, center: [-3.2, 6.91, 0.2], size: [3.4, 0.4, 0.4], yaw: 0.858}
+  - {shape: box, class: trunk, center: [-3.42, 9.84, 0.2], size: [4.89, 0.4, 0.4], yaw: 2.03}
