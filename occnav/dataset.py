@@ -18,10 +18,12 @@ grids of the `nav` config (`occnav.grid.NAV_GRID`) at that pose:
   single scan (as SemanticKITTI's `.bin`).
 - `voxels/NNNNNN.label`: ground truth, uint16 raw ids, from the world spec by the exact
   voxelizer (`occnav.world.voxelize`: a voxel takes an object's class when its centre is
-  inside it). SOLID occupancy: the whole volume of every object is labelled, hidden interior
-  included, because the planner must avoid the whole volume, not a shell. The voxels of this
-  scan's hits that the centre rule leaves empty (a surface crossing a voxel off its centre)
-  get the hit's class, so every input voxel is occupied in the ground truth.
+  inside it; where none is, the class of any of its 2x2x2 sub-voxel centres inside one, so
+  that thin fences and poles are not lost; see `solid_labels`). SOLID occupancy: the whole
+  volume of every object is labelled, hidden interior included, because the planner must
+  avoid the whole volume, not a shell. The voxels of this scan's hits still empty after that
+  (a surface grazing a voxel) get the hit's class, so every input voxel is occupied in the
+  ground truth.
 - `voxels/NNNNNN.invalid`: what no evaluation should count: voxels whose centre lies
   outside the world's bounds (beyond them the world is undefined: no objects were placed
   there). The nav grid has no layer below the ground (layer 0 holds the ground surface),
@@ -422,6 +424,25 @@ def outside_bounds(spec, grid: GridSpec, pose) -> np.ndarray:
     return np.broadcast_to(out2d[:, :, None], grid.dims).copy()
 
 
+def solid_labels(spec, grid: GridSpec, pose) -> np.ndarray:
+    """uint8 [X, Y, Z] ground truth: the voxelizer's centre rule, and where that leaves a voxel
+    empty, the class of any of its 2x2x2 sub-voxel centres inside an object.
+
+    The centre rule alone drops objects thinner than a voxel (0.1-0.15 m fences, 0.16 m poles)
+    wherever they miss a centre; the planner must avoid them, so a voxel an object fills to
+    about an eighth counts as occupied (objects at least half a voxel thick are never lost).
+    """
+    from occnav.world.voxelize import voxelize
+
+    coarse = np.array(voxelize(spec, grid, pose=pose), dtype=np.uint8)
+    fine_grid = GridSpec(lims=grid.lims, voxel_m=grid.voxel_m / 2)
+    f = voxelize(spec, fine_grid, pose=pose)
+    f = np.maximum(f[0::2], f[1::2])
+    f = np.maximum(f[:, 0::2], f[:, 1::2])
+    f = np.maximum(f[:, :, 0::2], f[:, :, 1::2])
+    return np.where(coarse > 0, coarse, f)
+
+
 def _add_surface_hits(labels: np.ndarray, points_grid: np.ndarray, point_labels: np.ndarray,
                       grid: GridSpec) -> None:
     """Give empty ground-truth voxels that hold a hit the hit's class (in place).
@@ -445,8 +466,6 @@ def scan_frame(spec, client_id: int, lidar, body_class, robot_pose, grid: GridSp
 
     The grid is posed at the ground point below the sensor, (sx, sy, 0, yaw): h = sensor z.
     """
-    from occnav.world.voxelize import voxelize
-
     x, y, z, yaw = (float(v) for v in robot_pose)
     sensor_pose = lidar.config.sensor_pose(x, y, z, yaw)
     x, y, h = (float(v) for v in sensor_pose[:3, 3])
@@ -461,7 +480,7 @@ def scan_frame(spec, client_id: int, lidar, body_class, robot_pose, grid: GridSp
     dirs = np.concatenate([pts[good, :3] / rng_m[good, None], miss])
     ranges = np.concatenate([rng_m[good], np.full(len(miss), float(scan.max_range_m))])
     seen = observed_voxels(lift, dirs, ranges, grid, step_m) | occupancy
-    labels = np.array(voxelize(spec, grid, pose=(x, y, 0.0, yaw)), dtype=np.uint8)
+    labels = solid_labels(spec, grid, (x, y, 0.0, yaw))
     point_labels = np.asarray(scan.labels, dtype=np.uint8).reshape(-1)
     _add_surface_hits(labels, pts_grid, point_labels, grid)
     return Frame(

@@ -115,14 +115,15 @@ class TrialConfig:
         d["map"]["predicted_exclude_classes"] = list(d["map"]["predicted_exclude_classes"])
         return d
 
-    def lidar_config(self):
+    def lidar_config(self, full_resolution: bool = False):
+        """The mapping LiDAR; `full_resolution`: the preset's own azimuth steps (perception)."""
         import occnav.lidar as lidar
 
         base = getattr(lidar, self.lidar.upper(), None)
         if not isinstance(base, lidar.LidarConfig):
             raise ConfigError(None, "trial.lidar", f"unknown LiDAR preset {self.lidar!r} (VLP16, HDL64)")
         changes = {"num_threads": self.lidar_threads, "range_noise_std_m": self.lidar_noise_std_m}
-        if self.lidar_h_res:
+        if self.lidar_h_res and not full_resolution:
             changes["h_res"] = int(self.lidar_h_res)
         if self.lidar_range_m:
             changes["range_m"] = (base.range_m[0], float(self.lidar_range_m))
@@ -201,7 +202,7 @@ def simulate(world, perception="none", seed: int = 0, config: TrialConfig = Tria
     robot_cfg = load_robot_config(cfg.robot)
     costs, limits = robot_cfg.planner_costs(), robot_cfg.planner_limits()
     lidar = Lidar(cfg.lidar_config())
-    perc_lidar = Lidar(replace(cfg.lidar_config(), h_res=getattr(__import__("occnav.lidar").lidar, cfg.lidar.upper()).h_res))
+    perc_lidar = Lidar(cfg.lidar_config(full_resolution=True))
     perc_lidar.directions = perc_lidar.directions[perc_lidar.directions[:, 0] >= -1e-9]
     uses_input = getattr(module, "uses_input", True) and not cfg.perception_uses_map_scan
     vmap = VoxelMap(spec.bounds, cfg.map)

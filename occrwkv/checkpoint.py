@@ -85,7 +85,7 @@ def read_checkpoint(path: str | os.PathLike, map_location: Any = "cpu") -> dict[
 
 def _config_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
     out = []
-    for k in sorted(set(a) | set(b)):
+    for k in list(a) + [k for k in b if k not in a]:  # field order: geometry first
         va, vb = a.get(k), b.get(k)
         if isinstance(va, dict) and isinstance(vb, dict):
             out += _config_diff(va, vb, f"{prefix}{k}.")

@@ -71,8 +71,9 @@ def test_paper_config_has_the_authors_parameter_count():
     used = model.num_params(used_only=True)
     assert abs(used - 33.2e6) / 33.2e6 < 0.03, used
     # the 4 never-called decoder blocks: 512, 256, 128, 128 channels
-    assert n - used - sum(p.numel() for p in model.sem.sgfe.parameters() if False) >= sum(
-        rwkv_params(c) for c in (512, 256, 128, 128))
+    # unused: the 4 never-called decoder blocks (512, 256, 128, 128) and SGFE's scale_selection
+    sgfe_unused = sum(p.numel() for n, p in model.named_parameters() if ".scale_selection." in n)
+    assert n - used == sum(rwkv_params(c) for c in (512, 256, 128, 128)) + sgfe_unused
 
 
 def test_baselines_have_their_parameter_counts_at_the_paper_grid():

@@ -1,0 +1,29 @@
+"""`occnav trial`: one navigation trial, its metrics, trajectory and a top-view plot."""
+from __future__ import annotations
+
+import json
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("trial", help="run one navigation trial",
+                              description="Run one trial (world, perception module, seed) and write metrics.json, "
+                                          "trajectory.csv and trajectory.png into --out.")
+    p.add_argument("--world", required=True, help="world file, or FAMILY:SEED for a generated world")
+    p.add_argument("--perception", default="none", help="none, sconet, occrwkv, oracle or pkg.mod:Class")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--checkpoint", default=None, help="model checkpoint (default: the shipped one)")
+    p.add_argument("--config", default=None, help="trial config YAML (TrialConfig fields, or a 'trial:' mapping)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from occnav.trial import TrialConfig, simulate, write_trial_outputs
+
+    config = TrialConfig.from_yaml(args.config) if args.config else TrialConfig()
+    result = simulate(args.world, args.perception, args.seed, config, checkpoint=args.checkpoint)
+    write_trial_outputs(result, args.out)
+    r = result.row
+    keys = ("status", "movement_time_s", "energy_j", "fly_fraction", "path_length_m", "replans", "min_clearance_m")
+    print(json.dumps({k: r[k] for k in keys}))
+    return 0 if r["success"] else 1

@@ -1,0 +1,87 @@
+"""Navigation trials on tiny worlds with a coarse LiDAR: success, determinism, outputs."""
+import json
+
+import numpy as np
+import pytest
+
+from occnav.cli import main
+from occnav.errors import ConfigError
+from occnav.trial import TrialConfig, run_trial, simulate
+
+TINY = TrialConfig(lidar_h_res=120, lidar_rate_hz=5.0, time_limit_s=30.0, planner_iterations=200)
+TIMING = ("plan_latency_mean_s", "plan_latency_max_s", "perception_latency_mean_s", "perception_latency_max_s")
+
+PILLAR = """name: small-pillar
+bounds: [-4, -3, 4, 3]
+start: [-3.0, 0.0]
+goal: [3.0, 0.0]
+objects:
+  - {shape: box, class: building, center: [0.5, 0.0, 0.5], size: [0.6, 2.0, 1.0]}
+"""
+EMPTY = """name: small-empty
+bounds: [-4, -3, 4, 3]
+start: [-3.0, 0.0]
+goal: [3.0, 0.0]
+objects: []
+"""
+
+
+@pytest.fixture()
+def worlds(tmp_path):
+    (tmp_path / "pillar.yaml").write_text(PILLAR)
+    (tmp_path / "empty.yaml").write_text(EMPTY)
+    return tmp_path
+
+
+def test_oracle_trial_reaches_the_goal(worlds):
+    r = simulate(str(worlds / "pillar.yaml"), "oracle", 0, TINY)
+    row = r.row
+    assert row["success"] and row["status"] == "success" and row["collisions"] == 0
+    assert row["goal_distance_m"] <= 0.5
+    # the 2 m wide block is in the way: the path is longer than the 6 m straight line
+    assert 6.0 < row["path_length_m"] < 12.0
+    assert row["min_clearance_m"] > -0.1
+    # perception ran every 0.5 s of sim time; the robot never entered the block's footprint
+    assert abs(row["perception_calls"] - row["movement_time_s"] / 0.5) <= 1.0
+    xy = r.trajectory[:, 1:3]
+    assert not np.any((np.abs(xy[:, 0] - 0.5) < 0.3) & (np.abs(xy[:, 1]) < 1.0))
+    assert row["energy_j"] == pytest.approx(sum(row[f"energy_{m}_j"] for m in ("drive", "takeoff", "fly", "land", "idle")))
+
+
+def test_none_trial_on_an_empty_world_drives_straight(worlds):
+    row = run_trial(str(worlds / "empty.yaml"), "none", 0, TINY)
+    assert row["success"] and row["collisions"] == 0
+    assert row["fly_fraction"] == 0.0 and row["takeoffs"] == 0
+    assert row["path_length_m"] == pytest.approx(5.5, abs=0.3)   # 6 m less the 0.5 m tolerance
+    assert row["movement_time_s"] >= 5.5                       # drive speed 1 m/s
+
+
+def test_same_inputs_give_identical_metrics(worlds):
+    a = run_trial(str(worlds / "pillar.yaml"), "none", 3, TINY)
+    b = run_trial(str(worlds / "pillar.yaml"), "none", 3, TINY)
+    strip = lambda r: {k: v for k, v in r.items() if k not in TIMING}
+    assert strip(a) == strip(b)
+
+
+def test_trial_cli_writes_metrics_trajectory_and_plot(worlds, tmp_path, capsys):
+    cfg = tmp_path / "cfg.yaml"
+    cfg.write_text("lidar_h_res: 120\nlidar_rate_hz: 5\ntime_limit_s: 30\nplanner_iterations: 200\n")
+    out = tmp_path / "out"
+    rc = main(["trial", "--world", str(worlds / "empty.yaml"), "--perception", "none", "--seed", "1",
+               "--out", str(out), "--config", str(cfg)])
+    assert rc == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["success"] and "trajectory" not in m
+    traj = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
+    assert traj["t_s"][-1] == pytest.approx(m["movement_time_s"])
+    assert (out / "trajectory.png").stat().st_size > 10_000
+
+
+def test_bad_config_and_module_are_one_line_errors(worlds, tmp_path, capsys):
+    with pytest.raises(ConfigError, match="trial.lidar_rate"):
+        TrialConfig.from_dict({"lidar_rate": 5}, "x.yaml")
+    with pytest.raises(ConfigError, match="unknown module 'magic'"):
+        run_trial(str(worlds / "empty.yaml"), "magic", 0, TINY)
+    rc = main(["trial", "--world", str(worlds / "empty.yaml"), "--perception", "sconet",
+               "--checkpoint", str(tmp_path / "missing.pt"), "--out", str(tmp_path / "o")])
+    assert rc == 2 and "missing.pt: checkpoint: no checkpoint" in capsys.readouterr().err
