@@ -37,7 +37,12 @@ grids of the `nav` config (`occnav.grid.NAV_GRID`) at that pose:
 
 `DIR/splits.yaml` holds the sequences of each split: train and val worlds come from the
 training families with disjoint seed ranges (val seeds are never used in training), test
-worlds from a family withheld from training entirely (zero-shot). `DIR/dataset.yaml`
+worlds from a family withheld from training entirely (zero-shot; default `corridor`: every
+class it uses (building, fence, other-vehicle, road) occurs in urban and wall-pillars, so the
+test measures generalisation to an unseen layout rather than to unseen classes, which
+withholding urban or forest would). Routes are shortest paths (Dijkstra) on the columns of
+the world grid by `occnav.world.connectivity`'s drive/fly rules, not OMPL plans: exact,
+deterministic and independent of a planner's time budget. `DIR/dataset.yaml`
 records every generation parameter, so the same command (or `DatasetConfig`) regenerates
 the same files byte for byte.
 """
@@ -45,6 +50,7 @@ from __future__ import annotations
 
 import dataclasses
 import multiprocessing as mp
+import shutil
 import sys
 import time
 from dataclasses import dataclass, field
@@ -447,9 +453,8 @@ def _add_surface_hits(labels: np.ndarray, points_grid: np.ndarray, point_labels:
                       grid: GridSpec) -> None:
     """Give empty ground-truth voxels that hold a hit the hit's class (in place).
 
-    The voxelizer labels a voxel when its centre is inside an object, so a surface that
-    crosses a voxel without covering its centre leaves it empty although the scan hits it;
-    adding the hit voxels keeps input occupancy a subset of the ground truth, as in
+    A surface that only grazes a voxel leaves it empty in `solid_labels` although the scan
+    hits it; adding the hit voxels keeps input occupancy a subset of the ground truth, as in
     SemanticKITTI, whose ground truth is voxelized from labelled points.
     """
     idx, inside = grid.index(points_grid)
@@ -472,7 +477,9 @@ def scan_frame(spec, client_id: int, lidar, body_class, robot_pose, grid: GridSp
     scan = lidar.scan(client_id, sensor_pose, rng, body_class)
     pts = np.asarray(scan.points, dtype=np.float32).reshape(-1, 4)
     lift = np.array([0.0, 0.0, h])
-    pts_grid = pts[:, :3].astype(np.float64) + lift
+    # float32, as `occnav.mapping.local_input` lifts a trial's scan: the same voxels
+    pts_grid = pts[:, :3].copy()
+    pts_grid[:, 2] += np.float32(h)
     occupancy = input_occupancy(pts_grid, grid)
     rng_m = np.linalg.norm(pts[:, :3].astype(np.float64), axis=1)
     good = rng_m > 1e-6
@@ -544,16 +551,35 @@ def sequence_poses(spec, config: DatasetConfig, frames: int, rng: np.random.Gene
     return sample_poses(rmap, routes, [n_main, frames - n_main], config, rng)
 
 
-def generate_sequence(task: SequenceTask, config: DatasetConfig, out: Path, progress=None) -> dict:
-    """Generate and write one sequence; `progress()` is called once per frame."""
+def _stamp(task: SequenceTask, config: DatasetConfig) -> dict:
+    return {"task": dataclasses.asdict(task), "config": config_dict(config)}
+
+
+def generate_sequence(task: SequenceTask, config: DatasetConfig, out: Path, progress=None,
+                      resume: bool = False) -> dict:
+    """Generate and write one sequence; `progress(n)` is called as frames are done.
+
+    The last file written is `generation.yaml` (task, config, counts); with `resume`, a
+    sequence whose stamp matches is kept as it is (generation is deterministic)."""
     import pybullet as p
 
     from occnav.world.build import build_world
     from occnav.world.generate import generate
     from occnav.world.spec import save_world
 
-    spec = generate(task.family, task.world_seed)
     seq_dir = kio.sequence_dir(out, task.name)
+    stamp_path = seq_dir / "generation.yaml"
+    if resume and stamp_path.is_file():
+        old = yaml.safe_load(stamp_path.read_text()) or {}
+        if {k: old.get(k) for k in ("task", "config")} == _stamp(task, config):
+            if progress is not None:
+                progress(task.frames)
+            return old["result"]
+    stamp_path.unlink(missing_ok=True)
+    for kind in ("velodyne", "labels", "voxels"):   # no stale frames of an earlier run
+        if (seq_dir / kind).is_dir():
+            shutil.rmtree(seq_dir / kind)
+    spec = generate(task.family, task.world_seed)
     seq_dir.mkdir(parents=True, exist_ok=True)
     save_world(spec, seq_dir / "world.yaml")
     rng = np.random.default_rng([task.world_seed, 1])
@@ -572,14 +598,16 @@ def generate_sequence(task: SequenceTask, config: DatasetConfig, out: Path, prog
             heights.append(fr.sensor_height_m)
             n_points += len(fr.points)
             if progress is not None:
-                progress()
+                progress(1)
     finally:
         p.disconnect(cid)
     kio.write_poses(seq_dir / "poses.txt", np.array(sensor_poses))
     kio.write_calib(seq_dir / "calib.txt", kitti_calib())
     kio.write_sensor_heights(seq_dir / "sensor_height.txt", np.array(heights))
-    return {"name": task.name, "frames": len(poses), "points": n_points,
-            "flying": int(np.sum(poses[:, 2] > 0))}
+    result = {"name": task.name, "frames": len(poses), "points": n_points,
+              "flying": int(np.sum(poses[:, 2] > 0))}
+    stamp_path.write_text(yaml.safe_dump({**_stamp(task, config), "result": result}, sort_keys=False))
+    return result
 
 
 # ---------------------------------------------------------------------------------------
@@ -592,8 +620,8 @@ def _worker_init(queue) -> None:
 _QUEUE = None
 
 
-def _worker(task: SequenceTask, config: DatasetConfig, out: str) -> dict:
-    return generate_sequence(task, config, Path(out), progress=lambda: _QUEUE.put(1))
+def _worker(task: SequenceTask, config: DatasetConfig, out: str, resume: bool) -> dict:
+    return generate_sequence(task, config, Path(out), progress=_QUEUE.put, resume=resume)
 
 
 def config_dict(config: DatasetConfig) -> dict:
@@ -627,8 +655,10 @@ def write_metadata(config: DatasetConfig, tasks: list[SequenceTask], out: Path, 
     (out / "dataset.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
 
 
-def generate_dataset(config: DatasetConfig, out, workers: int = 1, progress: bool = True) -> DatasetSummary:
-    """Generate every sequence of `config` under `out`, `workers` worlds at a time."""
+def generate_dataset(config: DatasetConfig, out, workers: int = 1, progress: bool = True,
+                     resume: bool = False) -> DatasetSummary:
+    """Generate every sequence of `config` under `out`, `workers` worlds at a time; `resume`
+    keeps the sequences an interrupted run of the same config finished."""
     from tqdm import tqdm
 
     validate(config)
@@ -641,17 +671,18 @@ def generate_dataset(config: DatasetConfig, out, workers: int = 1, progress: boo
               dynamic_ncols=True) as bar:
         if workers <= 1:
             for t in tasks:
-                results.append(generate_sequence(t, config, out, progress=lambda: bar.update(1)))
+                results.append(generate_sequence(t, config, out, progress=bar.update, resume=resume))
         else:
             ctx = mp.get_context("spawn")
             queue = ctx.Manager().Queue()
             with ctx.Pool(min(workers, len(tasks)), initializer=_worker_init, initargs=(queue,)) as pool:
-                pending = [pool.apply_async(_worker, (t, config, str(out))) for t in tasks]
+                pending = [pool.apply_async(_worker, (t, config, str(out), resume)) for t in tasks]
                 done = 0
                 while done < total:
                     try:
-                        done += queue.get(timeout=0.5)
-                        bar.update(1)
+                        n = queue.get(timeout=0.5)
+                        done += n
+                        bar.update(n)
                     except Exception:  # queue.Empty: check for a failed worker
                         for r in pending:
                             if r.ready() and not r.successful():

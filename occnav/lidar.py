@@ -18,6 +18,8 @@ speeds a batch 1.3-1.8x with 2 threads (use 1 inside a process pool).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from itertools import chain
+from operator import itemgetter
 
 import numpy as np
 import pybullet as p
@@ -26,6 +28,7 @@ from occnav.errors import ConfigError
 from occnav.grid import pose_matrix, transform_points
 
 MAX_RAYS_PER_BATCH = 16383
+_ID, _FRAC, _NORMAL = itemgetter(0), itemgetter(2), itemgetter(4)  # fields of a rayTestBatch result
 ATTENUATION_PER_M = 0.04  # intensity falls to ~0.3 at 30 m
 AABB_PAD_M = 0.05  # beyond Bullet's collision margin, so surfaces on the box's boundary are hit
 
@@ -175,10 +178,11 @@ def cast_rays(client_id: int, starts: np.ndarray, ends: np.ndarray, num_threads:
                              numThreads=num_threads, physicsClientId=client_id)
         if len(res) != hi - lo:  # the silent-empty failure mode must never pass unnoticed
             raise RuntimeError(f"rayTestBatch returned {len(res)} results for {hi - lo} rays")
-        bid, _link, frac, _pos, nrm = zip(*res)
-        ids[lo:hi] = bid
-        fracs[lo:hi] = frac
-        normals[lo:hi] = nrm
+        # fromiter over itemgetters parses the result tuples ~2x faster than zip(*res)
+        m = hi - lo
+        ids[lo:hi] = np.fromiter(map(_ID, res), np.int64, m)
+        fracs[lo:hi] = np.fromiter(map(_FRAC, res), np.float64, m)
+        normals[lo:hi] = np.fromiter(chain.from_iterable(map(_NORMAL, res)), np.float64, 3 * m).reshape(m, 3)
     return ids, fracs, normals
 
 
@@ -194,7 +198,8 @@ def _class_lut(body_class: dict[int, int], ids: np.ndarray) -> np.ndarray:
 
 
 def _scene_aabb(client_id: int, body_class: dict[int, int], exclude_ids) -> tuple[np.ndarray, np.ndarray]:
-    """Union of the world bodies' AABBs; a plane's +-1e30 extent becomes +-inf.
+    """Union of the world bodies' AABBs; a level plane spans only its height in z, and its
+    +-1e30 extent in x and y becomes +-inf.
 
     Recomputed every scan (about 1 us a body) so a rebuilt world with reused ids is never stale.
     """
@@ -205,11 +210,25 @@ def _scene_aabb(client_id: int, body_class: dict[int, int], exclude_ids) -> tupl
         if bid in skip:
             continue
         a, b = p.getAABB(bid, physicsClientId=client_id)
+        if a[2] < -1e20:
+            a, b = _plane_box(client_id, bid, a, b)
         lo = np.minimum(lo, a)
         hi = np.maximum(hi, b)
     lo = np.where(lo < -1e20, -np.inf, lo - AABB_PAD_M)
     hi = np.where(hi > 1e20, np.inf, hi + AABB_PAD_M)
     return lo, hi
+
+
+def _plane_box(client_id: int, bid: int, a, b):
+    """A level GEOM_PLANE's AABB is +-1e30 on every axis, which would switch clipping off;
+    as a surface it only spans its own height in z (a ray from above hits it there)."""
+    shapes = p.getCollisionShapeData(bid, -1, physicsClientId=client_id)
+    pos, orn = p.getBasePositionAndOrientation(bid, physicsClientId=client_id)
+    if len(shapes) == 1 and shapes[0][2] == p.GEOM_PLANE and np.allclose(shapes[0][3], (0, 0, 1)) \
+            and np.allclose(shapes[0][6], (0, 0, 0, 1)) and np.allclose(orn, (0, 0, 0, 1)):
+        z = pos[2] + shapes[0][5][2]
+        return (a[0], a[1], z), (b[0], b[1], z)
+    return a, b
 
 
 def _exit_range(origin: np.ndarray, dirs: np.ndarray, aabb, min_m: float, max_m: float) -> np.ndarray:

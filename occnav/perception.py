@@ -95,9 +95,7 @@ class NetworkPerception(PerceptionModule):
             raise ConfigError(str(path), "checkpoint", f"cannot load: {err}") from None
         if hasattr(self.model, "eval"):
             self.model.eval()
-        grid = getattr(self.model, "grid", None)
-        if isinstance(grid, GridSpec):
-            self.grid = grid
+        self.grid = model_grid(self.model)
 
     def complete(self, scan, local_occupancy, points_grid, pose) -> Completion:
         import torch
@@ -105,6 +103,16 @@ class NetworkPerception(PerceptionModule):
         with torch.no_grad():
             labels, probs = self.model.predict(points_grid, local_occupancy)
         return Completion(labels=np.asarray(labels, dtype=np.uint8), probs=probs)
+
+
+def model_grid(model) -> GridSpec:
+    """The local grid a model was built for (its config's lims and sizes); NAV_GRID otherwise."""
+    cfg = getattr(model, "cfg", None)
+    lims, sizes = getattr(cfg, "lims", None), getattr(cfg, "sizes", None)
+    if lims is None or sizes is None:
+        return NAV_GRID
+    lims = tuple((float(lo), float(hi)) for lo, hi in lims)
+    return GridSpec(lims=lims, voxel_m=(lims[0][1] - lims[0][0]) / int(sizes[0]))
 
 
 BUILTIN = ("none", "sconet", "occrwkv", "oracle")

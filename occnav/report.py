@@ -245,7 +245,8 @@ def plot_scatter(rows: list[dict], path: Path) -> None:
             ax.plot(lim, lim, "k--", lw=0.8)
         ax.set_xlabel(f"none: {label}")
         ax.set_ylabel(f"module: {label}")
-        ax.legend(fontsize=8)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
     fig.suptitle("Per (world, seed): module vs no perception")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -289,7 +290,7 @@ def plot_trajectories(rows: list[dict], path: Path) -> None:
             try:
                 from occnav.world.render import draw_world
 
-                draw_world(ax, spec)
+                draw_world(ax, spec, legend=False)
             except Exception:
                 pass
         draw_trajectory(ax, r["trajectory"])

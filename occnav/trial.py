@@ -19,9 +19,10 @@ act on the robot in `latency_mode`, where a perception or planning output takes 
 `measured run time` of sim time after its input.
 
 Minimum clearance: from the world's ground-truth grid (`world_grid`, obstacles = non-ground
-voxels above layer 0), a Euclidean distance transform; per control step, the distance from
-the voxel of the body's centre to the nearest obstacle voxel centre, minus the robot radius
-and half a voxel. It is voxel-accurate (+-0.1 m at 0.2 m voxels).
+voxels above layer 0), a Euclidean distance transform finds, per control step, the obstacle
+voxel nearest to the body's centre; the clearance is the gap between the body's cylinder
+(radius, height) and that voxel's cube, horizontal and vertical parts combined; 0 means
+touching at voxel resolution. It is voxel-accurate (+-0.1 m at 0.2 m voxels), never negative.
 """
 from __future__ import annotations
 
@@ -63,6 +64,12 @@ class TrialConfig:
     planner_iterations: int | None = None
     unknown_policy: str = "optimistic"
     flight_ceiling_m: float = 2.6        # highest bottom-of-body height the planner may use
+    planning_margin_m: float = 0.1       # added to the robot radius for planning (tracking error)
+    # a periodic replan replaces a still-valid path only if it saves this fraction of the
+    # remaining path's energy: sampling planners return a different route each call, and
+    # switching every second makes the robot dither between them
+    replan_improvement: float = 0.05
+    escape_radius_m: float = 1.0         # start inside the inflated map: plan from the nearest valid point
     prediction_clear_radius_m: float = 0.6
     latency_mode: bool = False
     robot: str | None = None             # robot YAML; None: occnav/configs/robot.yaml
@@ -156,7 +163,7 @@ class TrialResult:
 
 
 class _Clearance:
-    """Distance from a body centre to the nearest ground-truth obstacle voxel."""
+    """Distance from the robot's body (an upright cylinder) to the nearest ground-truth obstacle."""
 
     def __init__(self, spec, voxel_m: float, radius_m: float, height_m: float):
         from scipy import ndimage
@@ -166,18 +173,26 @@ class _Clearance:
         labels, self.grid = world_grid(spec, voxel_m)
         obst = (labels > 0) & ~np.isin(labels, GROUND_CLASSES)
         obst[:, :, 0] = False
-        self.dist = (ndimage.distance_transform_edt(~obst, sampling=voxel_m) if obst.any()
-                     else np.full(obst.shape, np.inf))
-        self.offset = radius_m + voxel_m / 2
-        self.half_h = height_m / 2
+        self.any = bool(obst.any())
+        if self.any:
+            # index of the nearest obstacle voxel of every voxel (from the voxel centres)
+            self.nearest = ndimage.distance_transform_edt(~obst, return_distances=False, return_indices=True)
+        self.voxel_m, self.r, self.half_h = voxel_m, radius_m, height_m / 2
 
     def min_clearance(self, xyz: np.ndarray) -> float:
+        if not self.any or len(xyz) == 0:
+            return math.inf if len(xyz) else math.nan
         c = np.asarray(xyz, dtype=np.float64).copy()
-        c[:, 2] += self.half_h
-        idx, inside = self.grid.index(c)
-        idx = np.clip(idx, 0, np.array(self.dist.shape) - 1)
-        d = self.dist[idx[:, 0], idx[:, 1], idx[:, 2]]
-        return float(d.min() - self.offset) if len(d) else math.nan
+        c[:, 2] += self.half_h                       # the body's centre
+        idx, _ = self.grid.index(c)
+        idx = np.clip(idx, 0, np.array(self.grid.dims) - 1)
+        near = self.nearest[:, idx[:, 0], idx[:, 1], idx[:, 2]].T
+        o = self.grid.origin + (near + 0.5) * self.voxel_m
+        d = o - c
+        # gap between the cylinder and the obstacle voxel (a cube of half-size voxel/2)
+        gh = np.maximum(np.hypot(d[:, 0], d[:, 1]) - self.r - self.voxel_m / 2, 0.0)
+        gz = np.maximum(np.abs(d[:, 2]) - self.half_h - self.voxel_m / 2, 0.0)
+        return float(np.min(np.hypot(gh, gz)))
 
 
 def simulate(world, perception="none", seed: int = 0, config: TrialConfig = TrialConfig(),
@@ -239,7 +254,8 @@ def simulate(world, perception="none", seed: int = 0, config: TrialConfig = Tria
         def request(pos, mode):
             grid, origin, voxel = vmap.planner_grid("keep")
             return PlanRequest(grid=grid, origin=origin, voxel_m=voxel, start=tuple(float(v) for v in pos),
-                               goal=tuple(goal), costs=costs, limits=limits, robot_radius_m=robot_cfg.radius_m,
+                               goal=tuple(goal), costs=costs, limits=limits,
+                               robot_radius_m=robot_cfg.radius_m + cfg.planning_margin_m,
                                robot_height_m=robot_cfg.height_m, start_mode=mode,
                                time_budget_s=cfg.planner_time_budget_s, unknown_policy=cfg.unknown_policy,
                                planner=cfg.planner, seed=int(seed) * 1000 + replans + plan_failures,
@@ -292,14 +308,23 @@ def simulate(world, perception="none", seed: int = 0, config: TrialConfig = Tria
             if fresh:
                 inflated = InflatedGrid.from_request(request(s.position, mode))
                 map_changed = False
-            need = t >= next_plan - eps or (path is not None and robot.controller.path_done)
-            if not need and path is not None and fresh and pending_path is None:
-                need = not path_is_valid(path, inflated, t - path_t0)
+            periodic = t >= next_plan - eps
+            need = periodic or (path is not None and robot.controller.path_done)
+            invalid = False
+            if path is not None and fresh and pending_path is None and not robot.controller.path_done:
+                invalid = not path_is_valid(path, inflated, t - path_t0)
+                need = need or invalid
             if need and pending_path is None:
-                req = request(s.position, mode)
-                res = plan(req, grid=inflated)
+                res = _plan_with_escape(plan, request, inflated, s.position, mode, cfg.escape_radius_m,
+                                        robot_cfg.drive_speed_mps)
                 plan_lat.append(res.planning_time_s)
-                if res.success:
+                keep_old = (res.success and path is not None and not invalid and not robot.controller.path_done
+                            and res.energy_j >= (1.0 - cfg.replan_improvement)
+                            * _remaining_energy(path, t - path_t0, costs))
+                if keep_old:
+                    next_plan = t + cfg.replan_period_s
+                    failures = 0
+                elif res.success:
                     replans += 1
                     failures = 0
                     next_plan = t + cfg.replan_period_s
@@ -355,11 +380,58 @@ def simulate(world, perception="none", seed: int = 0, config: TrialConfig = Tria
         "perception_latency_max_s": float(np.max(perc_lat)) if perc_lat else None,
         "perception_calls": len(perc_lat),
         "collisions": int(len(s.collision_ids)) if s.collided else 0,
-        "min_clearance_m": clearance.min_clearance(traj_a[:, 1:4]) if len(traj_a) else None,
+        "min_clearance_m": _finite_or_none(clearance.min_clearance(traj_a[:, 1:4])),
         "goal_distance_m": float(np.linalg.norm(s.position - goal)),
         "trajectory": np.round(np.column_stack([traj_a[keep, :4], flying[keep]]), 3).tolist(),
     }
     return TrialResult(row=row, trajectory=traj_a, voxel_map=vmap, spec=spec)
+
+
+def _remaining_energy(path, elapsed_s: float, costs) -> float:
+    """Planner-model energy of the part of `path` after `elapsed_s`."""
+    from planners.energy import path_energy
+    from planners.grid import SNAP_M
+
+    w, ts = np.asarray(path.waypoints, dtype=np.float64), np.asarray(path.times_s, dtype=np.float64)
+    if len(w) < 2 or elapsed_s >= ts[-1]:
+        return 0.0
+    k = int(np.clip(np.searchsorted(ts, elapsed_s, side="right") - 1, 0, len(ts) - 2))
+    f = (elapsed_s - ts[k]) / max(ts[k + 1] - ts[k], 1e-12)
+    rest = np.vstack([w[k] + f * (w[k + 1] - w[k]), w[k + 1:]])
+    return float(path_energy(rest, costs, 0.0, SNAP_M))
+
+
+def _plan_with_escape(plan, request, inflated, position, mode, escape_radius_m, speed_mps):
+    """Plan from `position`; if it lies in the inflated map (the robot drifted into the safety
+    margin, or a new obstacle appeared next to it), plan from the nearest valid point within
+    `escape_radius_m` (rings at half-voxel steps, 16 bearings) and prepend the short move
+    there: the real body still has clearance, only the margin is violated."""
+    res = plan(request(position, mode), grid=inflated)
+    if res.success or not res.message.startswith("start invalid") or escape_radius_m <= 0:
+        return res
+    v = inflated.voxel_m
+    radii = np.arange(v / 2, escape_radius_m + 1e-9, v / 2)
+    ang = np.arange(16) * (2 * np.pi / 16)
+    cand = np.repeat(np.asarray(position, dtype=np.float64)[None, :], len(radii) * len(ang), axis=0)
+    cand[:, 0] += np.repeat(radii, len(ang)) * np.tile(np.cos(ang), len(radii))
+    cand[:, 1] += np.repeat(radii, len(ang)) * np.tile(np.sin(ang), len(radii))
+    ok = np.flatnonzero(inflated.is_valid(cand))
+    if len(ok) == 0:
+        return res
+    esc = cand[ok[0]]
+    res2 = plan(request(esc, mode), grid=inflated)
+    res2.planning_time_s += res.planning_time_s
+    if not res2.success:
+        return res2
+    dt = float(np.linalg.norm(esc - position)) / (0.5 * speed_mps)
+    res2.waypoints = np.vstack([np.asarray(position, dtype=np.float64)[None, :], res2.waypoints])
+    res2.times_s = np.concatenate([[0.0], np.asarray(res2.times_s) + dt])
+    res2.modes = [mode] + list(res2.modes)
+    return res2
+
+
+def _finite_or_none(v: float):
+    return float(v) if math.isfinite(v) else None   # no obstacle in the world: no clearance
 
 
 def _decimate(t: np.ndarray, step_s: float) -> np.ndarray:

@@ -117,9 +117,12 @@ class ModelConfig:
 
 
 PAPER = ModelConfig(name="paper", build_unused_up_rwkv=True).validate()
+# nav: the authors' topology with widths cut (about 1/8, thinner still at full resolution,
+# where the 128 x 128 maps and the 3D convs cost the most) to run in real time on 2 CPU cores.
 NAV = ModelConfig(
     name="nav", lims=((0.0, 25.6), (-12.8, 12.8), (-0.1, 3.1)), sizes=(128, 128, 16),
-    width_factor=0.25,
+    widths=Widths(vfe_hidden=8, sem_in=(8, 8, 16), sem_out=(8, 16, 32), com=(4, 8, 8),
+                  unet=(8, 16, 32, 64, 64), up=(64, 32, 16, 8), sem_aux_hidden=16),
 ).validate()
 TINY = ModelConfig(
     name="tiny", lims=((0.0, 6.4), (-3.2, 3.2), (-0.1, 1.5)), sizes=(32, 32, 8),

@@ -61,6 +61,7 @@ class PlanRequest:
     ceiling_m: float | None = None      # highest allowed bottom-of-body height; None: top of grid
     goal_tolerance_m: float = 0.5
     max_iterations: int | None = None   # OMPL planner iterations; None: the planner's default
+    restarts: int | None = None         # hybridconnect: warped-space RRTConnect runs; None: default
 
 
 @dataclass

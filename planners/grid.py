@@ -24,6 +24,7 @@ by sampling at half a voxel (`segment_valid`), vectorised.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -113,8 +114,60 @@ class InflatedGrid:
         t = np.linspace(0.0, 1.0, max(n, 2))[:, None]
         return a + t * (b - a)
 
+    def ground_component(self, xy) -> np.ndarray:
+        """int [M]: 8-connected component of `ground_ok` under each (x, y) (0: blocked),
+        labelled once per grid (half-voxel samples move at most one cell per axis)."""
+        if not hasattr(self, "_components"):
+            self._components = ndimage.label(self.ground_ok, structure=np.ones((3, 3), bool))[0]
+        X, Y, _ = self.shape
+        idx = np.floor((np.atleast_2d(np.asarray(xy, float))[:, :2] - self.origin[:2]) / self.voxel_m).astype(int)
+        return self._components[np.clip(idx[:, 0], 0, X - 1), np.clip(idx[:, 1], 0, Y - 1)]
+
+    def same_ground_component(self, a, b) -> bool:
+        """Can a driving path join a and b at all? A cheap necessary condition that lets the
+        planner skip hopeless ground searches."""
+        la, lb = self.ground_component(np.array([a[:2], b[:2]], float))
+        return bool(la != 0 and la == lb)
+
+    def _flat(self):
+        # bytes copies and plain-float constants for scalar lookups: pure-Python indexing
+        # beats numpy on the few dozen points of one segment
+        if not hasattr(self, "_flat_cache"):
+            X, Y, Z = self.shape
+            self._flat_cache = (self.air_ok.ravel().tobytes(), self.ground_ok.ravel().tobytes(), X, Y, Z,
+                                *(float(v) for v in self.origin), *(float(v) - 1e-9 for v in self.lo),
+                                *(float(v) + 1e-9 for v in self.hi), 1.0 / self.voxel_m,
+                                self.ground_z + self.snap_m, 0.5 * self.voxel_m)
+        return self._flat_cache
+
     def segment_valid(self, a, b) -> bool:
-        return bool(self.is_valid(self.segment_points(a, b)).all())
+        """`is_valid` on every point of `segment_points(a, b)`, same floor/clip/bounds rules.
+        Every 8th point first (an obstacle is found after a few lookups), then all of them."""
+        air, ground, X, Y, Z, ox, oy, oz, lx, ly, lz, hx, hy, hz, inv, snap, half = self._flat()
+        a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+        dx, dy, dz = float(b[0]) - a0, float(b[1]) - a1, float(b[2]) - a2
+        n = max(int(math.ceil(math.sqrt(dx * dx + dy * dy + dz * dz) / half)), 1)
+        inv_n = 1.0 / n
+        for order in (range(n, -1, -8), range(n + 1)):
+            for s in order:
+                t = s * inv_n if s < n else 1.0
+                x, y, z = a0 + t * dx, a1 + t * dy, a2 + t * dz
+                if not (lx <= x <= hx and ly <= y <= hy and lz <= z <= hz):
+                    return False
+                i = int((x - ox) * inv)    # x >= ox - 1e-9: truncation is the clipped floor
+                j = int((y - oy) * inv)
+                if i >= X:
+                    i = X - 1
+                if j >= Y:
+                    j = Y - 1
+                if z <= snap:
+                    if not ground[i * Y + j]:
+                        return False
+                else:
+                    k = int((z - oz) * inv)
+                    if not air[(i * Y + j) * Z + (0 if k < 0 else k if k < Z else Z - 1)]:
+                        return False
+        return True
 
     def path_valid(self, waypoints: np.ndarray) -> np.ndarray:
         """bool [N - 1]: validity of each segment of a polyline."""

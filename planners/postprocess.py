@@ -60,10 +60,11 @@ def _neighbours_ok(w, k, grid) -> bool:
 def shortcut(w: np.ndarray, grid: InflatedGrid, c: ModeCosts) -> np.ndarray:
     out = [0]
     i, n = 0, len(w)
+    cum = np.r_[0.0, np.cumsum([_e(w[k], w[k + 1], grid, c) for k in range(n - 1)])].tolist()
     while i < n - 1:
         nxt = i + 1
         for j in range(n - 1, i + 1, -1):
-            if _e(w[i], w[j], grid, c) <= _sub_energy(w, i, j, grid, c) + 1e-9 and grid.segment_valid(w[i], w[j]):
+            if _e(w[i], w[j], grid, c) <= cum[j] - cum[i] + 1e-9 and grid.segment_valid(w[i], w[j]):
                 nxt = j
                 break
         out.append(nxt)
@@ -145,22 +146,30 @@ def _lowest_flight_z(grid: InflatedGrid, xy: np.ndarray) -> np.ndarray:
 
 
 def _drop_collinear(w: np.ndarray) -> np.ndarray:
-    keep = np.ones(len(w), bool)
-    for k in range(1, len(w) - 1):
-        u, v = w[k] - w[k - 1], w[k + 1] - w[k]
-        if np.linalg.norm(np.cross(u, v)) < 1e-9 * max(np.linalg.norm(u) * np.linalg.norm(v), 1e-12) and u @ v > 0:
-            keep[k] = False
-    return w[keep]
+    if len(w) < 3:
+        return w
+    d = np.diff(w, axis=0)
+    u, v = d[:-1], d[1:]
+    nu, nv = np.linalg.norm(u, axis=1), np.linalg.norm(v, axis=1)
+    straight = (np.linalg.norm(np.cross(u, v), axis=1) < 1e-9 * np.maximum(nu * nv, 1e-12)) \
+        & (np.einsum("ij,ij->i", u, v) > 0)
+    # a vertex between two collinear neighbours can go; its neighbours stay, so no chain breaks
+    return w[np.r_[True, ~straight, True]]
 
 
 def reprofile(w: np.ndarray, grid: InflatedGrid, c: ModeCosts) -> np.ndarray:
     """Keep the horizontal route, rebuild the heights: drive wherever the ground layer is
     free, and over each blocked stretch take off vertically, fly level at the lowest
     height that clears it, land vertically. Returned only if valid and cheaper."""
-    if not (grid.on_ground(w[0, 2]) and grid.on_ground(w[-1, 2])):
-        return w
-    g = grid.ground_z
-    step = 0.5 * grid.voxel_m
+    cand = reprofiled(w, grid, c)
+    if cand is not None and _sub_energy(cand, 0, len(cand) - 1, grid, c) < _sub_energy(w, 0, len(w) - 1, grid, c) - 1e-9 \
+            and grid.path_valid(cand).all():
+        return cand
+    return w
+
+
+def densify_xy(w: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """[M, 2] points along the horizontal route every <= step, and which are vertices."""
     xy = [w[0, :2]]
     corner = [True]
     for a, b in zip(w[:-1, :2], w[1:, :2]):
@@ -168,14 +177,22 @@ def reprofile(w: np.ndarray, grid: InflatedGrid, c: ModeCosts) -> np.ndarray:
         t = np.arange(1, n + 1)[:, None] / n
         xy.extend(a + t * (b - a))
         corner.extend([False] * (n - 1) + [True])
-    xy = np.array(xy)
-    corner = np.array(corner)
+    return np.array(xy), np.array(corner)
+
+
+def reprofiled(w: np.ndarray, grid: InflatedGrid, c: ModeCosts) -> np.ndarray | None:
+    """The height profile of `reprofile` for w's horizontal route (None: not possible);
+    neither validity nor energy checked."""
+    if not (grid.on_ground(w[0, 2]) and grid.on_ground(w[-1, 2])):
+        return None
+    g = grid.ground_z
+    xy, corner = densify_xy(w, 0.5 * grid.voxel_m)
     ground = grid.is_valid(np.column_stack([xy, np.full(len(xy), g)]))
     if ground.all():
         cand = np.column_stack([xy[corner], np.full(corner.sum(), g)])
     else:
         if not (ground[0] and ground[-1]):
-            return w
+            return None
         seg_len = np.r_[0.0, np.linalg.norm(np.diff(xy, axis=0), axis=1)]
         runs, k = [], 0
         while k < len(xy):
@@ -200,7 +217,7 @@ def reprofile(w: np.ndarray, grid: InflatedGrid, c: ModeCosts) -> np.ndarray:
         for a, b in merged:
             h = float(hmin[a - 1:b + 2].max())
             if not np.isfinite(h):
-                return w
+                return None
             z[a - 1:b + 2] = h
             fly[a - 1:b + 2] = True
         pts = []
@@ -214,11 +231,7 @@ def reprofile(w: np.ndarray, grid: InflatedGrid, c: ModeCosts) -> np.ndarray:
             if landing:
                 pts.append((xy[k, 0], xy[k, 1], g))
         cand = np.array(pts)
-    cand = _drop_collinear(drop_duplicates(cand))
-    if _sub_energy(cand, 0, len(cand) - 1, grid, c) < _sub_energy(w, 0, len(w) - 1, grid, c) - 1e-9 \
-            and grid.path_valid(cand).all():
-        return cand
-    return w
+    return _drop_collinear(drop_duplicates(cand))
 
 
 def drop_duplicates(w: np.ndarray) -> np.ndarray:

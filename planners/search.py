@@ -5,8 +5,9 @@ z = max(w, ground_z). w ranges over [ground_z - band, ceiling], so OMPL's own (f
 C++) uniform sampler puts a fraction band / (band + ceiling - ground_z) of all samples
 on the ground without a custom sampler (these bindings cannot replace the space's state
 sampler). A straight warped segment maps to a real path that drives while w <= ground_z
-and flies above it; validity (`MotionValidator` subclass, vectorised numpy at half a
-voxel) and cost (`EnergyObjective.motionCost`, from `planners.energy`) both use that
+and flies above it; validity (`MotionValidator` subclass, pure-Python scalar lookups into
+a bytes copy of the grid at half a voxel, coarse-first with early exit: ~10x faster per
+motion than the earlier vectorised numpy check) and cost (`EnergyObjective.motionCost`, from `planners.energy`) both use that
 real geometry, and `unwarp_path` turns the solution into real waypoints (inserting the
 points where a segment leaves or reaches the ground).
 
@@ -15,10 +16,12 @@ Objective: `ob.OptimizationObjective` subclass overriding `motionCost` (energy) 
 `setCostToGoHeuristic` cannot be called from Python, so informed samplers fall back to
 plain sampling.
 
-Planners by name: see `PLANNERS`. The search is bounded by a planner-iteration count
+Planners by name: see `PLANNERS` ("hybridconnect" is a strategy of several RRTConnect
+searches assembled in `planners.core`). `ground_only` restricts the space to w <= ground_z:
+a driving-only search, used for ground-first attempts and for replacing flights. The search is bounded by a planner-iteration count
 (`max_iterations`, a PlannerTerminationCondition callable counting its calls) and by
 the request's time budget as a safety net. With the same seed, RRT*, InformedRRT*,
-RRTConnect, BIT* and AORRTC give the same path as long as the iteration bound (not the
+RRTConnect, hybridconnect, BIT* and AORRTC give the same path as long as the iteration bound (not the
 time budget) ends the search; PRM* builds its roadmap in a background thread and is not
 deterministic.
 
@@ -47,8 +50,8 @@ from planners.grid import InflatedGrid
 
 ou.setLogLevel(ou.LOG_NONE)
 
-PLANNERS = ("rrtstar", "informedrrtstar", "bitstar", "prmstar", "rrtconnect", "aorrtc")
-DETERMINISTIC = ("rrtstar", "informedrrtstar", "bitstar", "rrtconnect", "aorrtc")
+PLANNERS = ("rrtstar", "informedrrtstar", "bitstar", "prmstar", "rrtconnect", "aorrtc", "hybridconnect")
+DETERMINISTIC = ("rrtstar", "informedrrtstar", "bitstar", "rrtconnect", "aorrtc", "hybridconnect")
 OPTIMIZING = ("rrtstar", "informedrrtstar", "bitstar", "prmstar", "aorrtc")
 
 
@@ -65,6 +68,7 @@ class SearchConfig:
     range_m: float = 4.0                # RRT-family steering distance
     goal_bias: float = 0.1
     rewire_factor: float = 1.1          # RRT*: k-nearest rewiring factor (OMPL default 1.1)
+    ground_only: bool = False           # w <= ground_z everywhere: a driving-only (2D) search
 
 
 class _EnergyObjective(ob.OptimizationObjective):
@@ -113,8 +117,6 @@ class _GridChecker:
         X, Y, Z = grid.shape
         self._air = grid.air_ok.ravel().tobytes()
         self._ground = grid.ground_ok.ravel().tobytes()
-        self._air_np = grid.air_ok.ravel()
-        self._ground_np = grid.ground_ok.ravel()
         self._dims = (X, Y, Z)
         self._o = tuple(float(v) for v in grid.origin)
         self._inv = 1.0 / grid.voxel_m
@@ -137,28 +139,39 @@ class _GridChecker:
         return self._air[(i * Y + j) * Z + min(k, Z - 1)] == 1
 
     def segment(self, a0, a1, a2, b0, b1, b2) -> bool:
-        d = math.sqrt((b0 - a0) ** 2 + (b1 - a1) ** 2 + (max(b2, self._g) - max(a2, self._g)) ** 2)
-        n = int(d / self._step) + 2
-        if n <= 6:
-            for t in np.linspace(0.0, 1.0, n).tolist() if n > 2 else (0.0, 1.0):
-                if not self.valid(a0 + t * (b0 - a0), a1 + t * (b1 - a1), a2 + t * (b2 - a2)):
-                    return False
-            return True
-        t = np.linspace(0.0, 1.0, n)
+        """Half-voxel samples of a warped segment (start excluded: it is in the tree), every
+        8th from the end first (the new state is the likeliest to collide), then all.
+        Pure-Python scalar lookups into bytes: an order of magnitude faster than numpy for
+        the ~10-40 samples of a tree edge."""
+        g = self._g
+        za = a2 if a2 > g else g
+        zb = b2 if b2 > g else g
+        dx, dy, dw = b0 - a0, b1 - a1, b2 - a2
+        n = int(math.sqrt(dx * dx + dy * dy + (zb - za) ** 2) / self._step) + 1
         X, Y, Z = self._dims
-        xs = a0 + t * (b0 - a0)
-        ys = a1 + t * (b1 - a1)
-        ws = a2 + t * (b2 - a2)
-        i = ((xs - self._o[0]) * self._inv).astype(np.int64)
-        j = ((ys - self._o[1]) * self._inv).astype(np.int64)
-        if i.min() < 0 or j.min() < 0 or i.max() >= X or j.max() >= Y or xs.min() < self._o[0] \
-                or ys.min() < self._o[1] or ws.max() > self._zmax + 1e-9:
-            return False
-        ground = ws <= self._snap
-        k = np.minimum(((np.maximum(ws, self._g) - self._o[2]) * self._inv).astype(np.int64), Z - 1)
-        col = i * Y + j
-        ok = np.where(ground, self._ground_np[col], self._air_np[col * Z + k])
-        return bool(ok.all())
+        ox, oy, oz = self._o
+        inv, snap, zmax = self._inv, self._snap, self._zmax + 1e-9
+        ground, air = self._ground, self._air
+        inv_n = 1.0 / n
+        for order in (range(n, 0, -8), range(1, n)):
+            for s in order:
+                t = s * inv_n
+                x, y, w = a0 + t * dx, a1 + t * dy, a2 + t * dw
+                if x < ox or y < oy:
+                    return False
+                i, j = int((x - ox) * inv), int((y - oy) * inv)
+                if i >= X or j >= Y:
+                    return False
+                if w <= snap:
+                    if not ground[i * Y + j]:
+                        return False
+                elif w > zmax:
+                    return False
+                else:
+                    k = int((w - oz) * inv)
+                    if not air[(i * Y + j) * Z + (k if k < Z else Z - 1)]:
+                        return False
+        return True
 
 
 class _MotionValidator(ob.MotionValidator):
@@ -214,7 +227,7 @@ def solve_warped(grid: InflatedGrid, start, goal, costs: ModeCosts, goal_toleran
         bounds.setLow(a, float(grid.lo[a]))
         bounds.setHigh(a, float(grid.hi[a]) - 1e-6)
     bounds.setLow(2, g - band)
-    bounds.setHigh(2, float(grid.ceiling_z))
+    bounds.setHigh(2, g if cfg.ground_only else float(grid.ceiling_z))
     space.setBounds(bounds)
     si = ob.SpaceInformation(space)
     valid = checker.valid
@@ -242,7 +255,7 @@ def solve_warped(grid: InflatedGrid, start, goal, costs: ModeCosts, goal_toleran
         return count[0] > limit or time.perf_counter() > deadline
 
     ptc = ob.PlannerTerminationCondition(stop)
-    if cfg.planner == "rrtconnect":
+    if cfg.planner not in OPTIMIZING:
         # not optimising: stop at the first solution
         ptc = ob.plannerOrTerminationCondition(ptc, ob.exactSolnPlannerTerminationCondition(pdef))
     planner.solve(ptc)

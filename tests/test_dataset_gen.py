@@ -70,7 +70,9 @@ def test_ground_truth_agrees_with_the_lidar_hits(dataset):
             # the world frame <- grid frame pose is the sensor pose lowered to the ground
             yaw = float(np.arctan2(pose[1, 0], pose[0, 0]))
             solid = voxelize(spec, NAV_GRID, pose=(pose[0, 3], pose[1, 3], 0.0, yaw))
-            idx, inside = NAV_GRID.index(pts[:, :3].astype(np.float64) + [0, 0, heights[k]])
+            lifted = pts[:, :3].copy()
+            lifted[:, 2] += np.float32(heights[k])                # p_grid = p_sensor + (0, 0, h)
+            idx, inside = NAV_GRID.index(lifted)
             idx, cls = idx[inside], cls[inside]
             assert len(idx) > 500
             sensor, _ = NAV_GRID.index(np.array([[0.0, 0.0, heights[k]]]))
@@ -132,3 +134,17 @@ def test_bad_family_is_one_line_error(capsys, tmp_path):
                "--out", str(tmp_path / "x"), "--no-progress"])
     assert rc == 2
     assert "unknown family 'moon'" in capsys.readouterr().err
+
+
+def test_resume_keeps_finished_sequences_and_redoes_changed_ones(dataset, tmp_path):
+    import shutil
+
+    out = tmp_path / "r"
+    shutil.copytree(dataset, out)
+    kept = out / "sequences" / "00" / "voxels" / "000000.label"
+    before = kept.stat().st_mtime_ns
+    (out / "sequences" / "01" / "generation.yaml").unlink()      # as if interrupted in 01
+    (out / "sequences" / "01" / "voxels" / "000001.label").unlink()
+    generate_dataset(CONFIG, out, workers=1, progress=False, resume=True)
+    assert kept.stat().st_mtime_ns == before
+    assert _files(out) == _files(dataset)

@@ -131,10 +131,9 @@ def test_presets_match_the_real_sensors():
 
 @pytest.mark.parametrize("family", [
     "forest",
-    # Found by this test: urban seed 3 has a pole of radius 0.08 m whose axis misses every
-    # 0.2 m voxel centre, so the centre-in-primitive voxelizer gives it no voxel at all while
-    # the LiDAR hits it (42 hits). Strict: remove the mark once the voxelizer keeps thin objects.
-    pytest.param("urban", marks=pytest.mark.xfail(strict=True, reason="voxelizer drops thin poles")),
+    # urban seed 3 has a 0.08 m pole whose axis misses every 0.2 m voxel centre: the
+    # voxelizer's core rule must keep it (42 LiDAR hits)
+    "urban",
 ])
 def test_every_hit_lies_in_a_voxel_of_its_class(client, family):
     """Cross-check of two independent ground truths: pybullet's ray hits and the voxelizer."""

@@ -158,6 +158,27 @@ def test_replanning_helpers_and_failures():
     assert not none.success and "no path" in none.message
 
 
+def test_optimising_planner_without_a_solution_falls_back_to_rrtconnect():
+    g = wall_x(empty(), 5.0, 1.0)
+    req = request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), planner="rrtstar", max_iterations=1)
+    r = plan(req)     # one RRT* iteration cannot reach a goal 8 m away with a 4 m range
+    assert r.success and "fallback" in r.message, r.message
+    assert r.planner == "rrtstar" and r.iterations > 1
+    assert path_is_valid(r, req)
+    assert any(m in AIR for m in r.modes)      # the post-processed fallback still hops the wall
+    ok = plan(request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), planner="rrtstar"))
+    assert ok.success and ok.message == "ok"
+
+
+def test_hybridconnect_drives_around_a_flyable_block_when_cheaper():
+    # a 1.6 m cube on the straight line: hopping it costs > 800 J, driving round ~ 2 m more
+    g = empty()
+    g[cells(4.0, 6.0), cells(4.0, 6.0), cells(-0.1, 1.6, -0.1)] = OCCUPIED
+    r = plan(request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), planner="hybridconnect"))
+    assert r.success and set(r.modes) == {"drive"}
+    assert r.energy_j < COSTS.drive_j_per_m * 11.0
+
+
 SCRIPT = """
 import json, numpy as np, sys
 sys.path.insert(0, {root!r})

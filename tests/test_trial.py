@@ -40,7 +40,7 @@ def test_oracle_trial_reaches_the_goal(worlds):
     assert row["goal_distance_m"] <= 0.5
     # the 2 m wide block is in the way: the path is longer than the 6 m straight line
     assert 6.0 < row["path_length_m"] < 12.0
-    assert row["min_clearance_m"] > -0.1
+    assert 0.0 <= row["min_clearance_m"] < 1.5                # it passed the block, without touching
     # perception ran every 0.5 s of sim time; the robot never entered the block's footprint
     assert abs(row["perception_calls"] - row["movement_time_s"] / 0.5) <= 1.0
     xy = r.trajectory[:, 1:3]
@@ -52,6 +52,7 @@ def test_none_trial_on_an_empty_world_drives_straight(worlds):
     row = run_trial(str(worlds / "empty.yaml"), "none", 0, TINY)
     assert row["success"] and row["collisions"] == 0
     assert row["fly_fraction"] == 0.0 and row["takeoffs"] == 0
+    assert row["min_clearance_m"] is None                      # nothing to clear
     assert row["path_length_m"] == pytest.approx(5.5, abs=0.3)   # 6 m less the 0.5 m tolerance
     assert row["movement_time_s"] >= 5.5                       # drive speed 1 m/s
 
@@ -85,3 +86,18 @@ def test_bad_config_and_module_are_one_line_errors(worlds, tmp_path, capsys):
     rc = main(["trial", "--world", str(worlds / "empty.yaml"), "--perception", "sconet",
                "--checkpoint", str(tmp_path / "missing.pt"), "--out", str(tmp_path / "o")])
     assert rc == 2 and "missing.pt: checkpoint: no checkpoint" in capsys.readouterr().err
+
+
+def test_network_module_from_a_checkpoint_runs_in_a_trial(worlds, tmp_path):
+    import occrwkv
+    from occnav.perception import make_module
+
+    model = occrwkv.build("sconet", "tiny")  # random weights: only the plumbing is under test
+    ckpt = tmp_path / "sconet_tiny.pt"
+    occrwkv.save_checkpoint(model, ckpt)
+    module = make_module("sconet", str(ckpt))
+    assert module.grid.dims == (32, 32, 8)
+    row = run_trial(str(worlds / "empty.yaml"), module, 0, TINY)
+    assert row["perception"] == "sconet" and row["perception_calls"] >= 1
+    assert row["perception_latency_mean_s"] > 0
+    assert row["status"] in ("success", "collision", "timeout", "planning_failure")

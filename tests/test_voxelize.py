@@ -145,3 +145,52 @@ def test_world_grid_covers_bounds_in_world_coordinates():
     idx, inside = grid.index(np.array([[1.0, 1.0, 0.5]]))
     assert inside[0] and lab[tuple(idx[0])] == CLASS_ID["building"]
     assert np.count_nonzero(lab == CLASS_ID["building"]) == 2 * 2 * 5 + 4  # 0.2..1.0 + foot row at z=0 (4)
+
+
+def test_thin_pole_between_voxel_centres_keeps_its_axis_column():
+    # radius 0.08 at (2.19, 0.19): the nearest voxel centre (2.1, 0.1) is 0.127 m away, so the
+    # centre rule alone gives nothing; the core rule gives the column holding the axis,
+    # voxel (10, 10), over the centre rule's 11 layers (z 0.0 .. 2.0)
+    pole = ObjectSpec("cylinder", "pole", (2.19, 0.19, 1.0), radius=0.08, height=2.0)
+    assert brute_force_count(pole, GRID, (0.0, 0.0, 0.0, 0.0)) == 0
+    lab = voxelize(world(pole), GRID)
+    mask = lab == CLASS_ID["pole"]
+    assert np.count_nonzero(mask) == 11 and np.all(mask[10, 10, 0:11])
+    # the same from a turned grid: still one column of 11 layers
+    turned = voxelize(world(pole), GRID, (0.4, -0.3, 0.0, -0.35))
+    assert np.count_nonzero(turned == CLASS_ID["pole"]) == 11
+
+
+def test_tiny_sphere_gets_the_voxel_holding_its_centre():
+    spec = world(ObjectSpec("sphere", "vegetation", (2.19, 0.19, 1.09), radius=0.05))
+    lab = voxelize(spec, GRID)
+    assert np.count_nonzero(lab) == np.count_nonzero(lab[:, :, 0]) + 1 and lab[10, 10, 5] == CLASS_ID["vegetation"]
+
+
+def test_plate_thinner_than_a_voxel_in_z_takes_the_layer_holding_its_centre():
+    # z 1.025..1.075 misses the layer centres 1.0 and 1.2; x 1.6..2.6 and y -0.4..0.6 hold 5 x 5 centres
+    spec = world(ObjectSpec("box", "traffic-sign", (2.1, 0.1, 1.05), size=(1.0, 1.0, 0.05)))
+    lab = voxelize(spec, GRID)
+    sign = lab == CLASS_ID["traffic-sign"]
+    assert np.count_nonzero(sign) == 25 and np.all(sign[8:13, 8:13, 5])
+
+
+def test_thin_yawed_sign_is_a_connected_strip_along_its_mid_line():
+    # 0.05 m thick, 1.2 m long, turned 0.5 rad: its mid-line crosses >= 6 voxel columns
+    sign = ObjectSpec("box", "traffic-sign", (2.03, 0.07, 1.5), size=(1.2, 0.05, 0.6), yaw=0.5)
+    lab = voxelize(world(sign), GRID)
+    cols = np.argwhere((lab == CLASS_ID["traffic-sign"]).any(axis=2))
+    assert len(cols) >= 6
+    # every column's square meets the mid-line segment (centre within voxel/sqrt(2) of it)
+    centres = (cols + 0.5) * 0.2 + np.array([0.0, -2.0])
+    a = np.array([2.03, 0.07]) - 0.6 * np.array([math.cos(0.5), math.sin(0.5)])
+    b = np.array([2.03, 0.07]) + 0.6 * np.array([math.cos(0.5), math.sin(0.5)])
+    t = np.clip(((centres - a) @ (b - a)) / ((b - a) @ (b - a)), 0, 1)
+    dist = np.linalg.norm(centres - (a + t[:, None] * (b - a)), axis=1)
+    assert dist.max() <= 0.2 / math.sqrt(2) + 1e-9
+    # and the strip has no gap: consecutive columns along the line touch (8-connected)
+    order = np.argsort(t)
+    steps = np.abs(np.diff(cols[order], axis=0)).max(axis=1)
+    assert steps.max() <= 1
+    # layers: the centre rule's z 1.2 .. 1.8 -> 4 layers in every column
+    assert np.all((lab == CLASS_ID["traffic-sign"]).sum(axis=2)[tuple(cols.T)] == 4)

@@ -61,12 +61,19 @@ def test_tall_wall_across_the_map_disconnects():
     assert route_exists(low) and not drive_route_exists(low)
 
 
-def test_build_world_matches_spec_classes():
+@pytest.mark.parametrize("merge", [True, False], ids=["merged", "per-object"])
+def test_build_world_matches_spec_classes(merge):
     spec = generate("urban", 1)
     cid = p.connect(p.DIRECT)
     try:
-        built = build_world(spec, cid)
-        assert len(built.body_class) == len(spec.objects) + 1
+        built = build_world(spec, cid, merge=merge)
+        groups = {(o.class_id, o.ground_like) for o in spec.objects}
+        assert len(built.body_class) == (len(groups) if merge else len(spec.objects)) + 1
+        assert len(built.object_ids) == len(spec.objects)
+        assert all(built.body_class[b] == o.class_id for b, o in zip(built.object_ids, spec.objects))
+        # ground-like patches never share a body with blocking objects (the robot ignores them)
+        flat = {b for b, o in zip(built.object_ids, spec.objects) if o.ground_like}
+        assert flat and not flat & {b for b, o in zip(built.object_ids, spec.objects) if not o.ground_like}
         assert built.body_class[built.ground_id] == spec.ground_id
         # a ray straight down onto each of the first few objects' centre hits that object (or one above it)
         ids = []
@@ -80,6 +87,37 @@ def test_build_world_matches_spec_classes():
         assert far[0] == built.ground_id and abs(far[3][2]) < 1e-6
     finally:
         p.disconnect(cid)
+
+
+def test_merged_meshes_cast_like_exact_primitives():
+    """Boxes mesh exactly; 24-gon prisms and icospheres stay within ~2 % of the radius."""
+    from occnav.lidar import VLP16, Lidar
+    spec = generate("forest", 2)
+    cfg = VLP16.with_(h_res=360, num_threads=1)
+    pose = cfg.sensor_pose(spec.start[0], spec.start[1], 0.0, 0.3)
+    scans = []
+    for merge in (True, False):
+        cid = p.connect(p.DIRECT)
+        try:
+            built = build_world(spec, cid, merge=merge)
+            scans.append(Lidar(cfg).scan(cid, pose, np.random.default_rng(0), built.body_class))
+        finally:
+            p.disconnect(cid)
+    a, b = scans
+
+    def by_dir(s):
+        r = np.linalg.norm(s.points[:, :3], axis=1)
+        keys = [tuple(k) for k in np.round(s.points[:, :3] / r[:, None], 4)]
+        return dict(zip(keys, zip(r, s.labels)))
+    da, db = by_dir(a), by_dir(b)
+    common = sorted(set(da) & set(db))
+    assert len(common) > 0.98 * max(len(da), len(db)) > 1000
+    dr = np.array([da[k][0] - db[k][0] for k in common])
+    same = np.array([da[k][1] == db[k][1] for k in common])
+    assert same.mean() > 0.99
+    assert np.median(np.abs(dr)) < 1e-3 and np.percentile(np.abs(dr), 95) < 0.03
+    # circumscribed approximations: a merged hit is never much farther than the exact one
+    assert np.all(dr[same] < 0.01)
 
 
 def test_cli_generate_writes_a_valid_world(tmp_path, capsys):

@@ -7,7 +7,9 @@ Each (model, config) runs in its own subprocess so that the peak-RSS figure (ru_
 the RSS before the first forward) is that model's alone. Input: a synthetic LiDAR-like scan
 (ground rings thinning with range, faces of boxes towards the sensor), 12k points in the grid
 for `nav`, 60k for `paper`. Latency = median of `--runs` `model.predict` calls (batch 1, the
-post-processing to labels + probabilities included), `--paper-runs` for the paper grid.
+post-processing to labels + probabilities included), `--paper-runs` for the paper grid;
+`cpu s` = median CPU time per predict() summed over threads (robust on a shared machine: with
+1 thread, 1 / cpu s is the frame rate the model would reach on an idle core).
 Training step = forward + loss + backward + Adam step at batch 1 (median of 3, 1 for paper).
 """
 from __future__ import annotations
@@ -77,11 +79,14 @@ def measure(name: str, config: str, threads: int, runs: int, train_runs: int, se
     model.predict(pts, occ)  # warm-up (also builds nothing persistent: rulebooks are per call)
     res["first_s"] = time.perf_counter() - t0
     res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 - rss0
-    times = []
+    times, cpu = [], []
     for _ in range(runs):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         model.predict(pts, occ)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    # CPU seconds per frame (all threads): unlike wall time, barely affected by other load
+    res["cpu_s"] = statistics.median(cpu)
     res["latency_s"] = statistics.median(times)
     res["latency_min_s"] = min(times)
     res["fps"] = 1.0 / res["latency_s"]
@@ -112,14 +117,14 @@ def measure(name: str, config: str, threads: int, runs: int, train_runs: int, se
 
 def format_rows(rows: list[dict]) -> str:
     head = (f"{'model':8} {'config':6} {'params M':>9} {'used M':>7} {'GFLOPs':>8} {'s/frame':>8} "
-            f"{'FPS':>6} {'peak MB':>8} {'train s':>8} {'train MB':>9}")
+            f"{'FPS':>6} {'cpu s':>6} {'peak MB':>8} {'train s':>8} {'train MB':>9}")
     lines = [head]
     for r in rows:
         if "error" in r:
             lines.append(f"{r['model']:8} {r['config']:6} error: {r['error']}")
             continue
         lines.append(f"{r['model']:8} {r['config']:6} {r['params'] / 1e6:9.3f} {r['params_used'] / 1e6:7.3f} "
-                     f"{r['gflops']:8.2f} {r['latency_s']:8.3f} {r['fps']:6.1f} {r['peak_rss_mb']:8.0f} "
+                     f"{r['gflops']:8.2f} {r['latency_s']:8.3f} {r['fps']:6.1f} {r['cpu_s']:6.3f} {r['peak_rss_mb']:8.0f} "
                      f"{r['train_step_s']:8.2f} {r['peak_rss_train_mb']:9.0f}")
     return "\n".join(lines)
 
@@ -153,7 +158,8 @@ def main(argv=None) -> None:
             rows.append({"model": name, "config": config, "error": (p.stderr.strip().splitlines() or ["?"])[-1]})
         else:
             rows.append(json.loads(p.stdout.strip().splitlines()[-1]))
-    print(f"Models (batch 1, {a.threads} threads, synthetic scan; s/frame = median of predict())")
+    print(f"Models (batch 1, {a.threads} threads, synthetic scan; s/frame = median of predict(); "
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
     print(format_rows(rows))
     if a.json:
         a.json.write_text(json.dumps(rows, indent=1))

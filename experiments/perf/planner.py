@@ -1,23 +1,27 @@
 """Planner benchmark: success, median planning time, energy vs the long-run best.
 
 For each world family (`occnav.world.generate`), seeds 0..N-1 give a ground-truth map
-(0.2 m voxels) with its start and goal. Each planner plans each map `--runs` times with
-different seeds at its default iteration count; the reference energy of a map is the best
-of `--long-runs` long RRT* runs (`--long-iterations`) and the best short result. Prints
-one row per (family, planner): success rate, median planning time (ms), median and
-90th-percentile suboptimality (energy / reference).
+(0.2 m voxels, start and goal 16-20 m apart) with its start and goal. Each planner plans
+each map `--runs` times with different seeds at its default iteration count, on a
+prebuilt `InflatedGrid` as the trials do (the inflation, ~20-60 ms per map, is printed
+separately). The reference energy of a map is the best of `--long-runs` long runs,
+alternating RRT* at `--long-iterations` and hybridconnect with `--long-restarts`
+restarts, and of every short result. Prints one row per (family, planner): success
+rate, median planning time (ms), median and 90th-percentile suboptimality (energy /
+reference), then the same over all families.
 
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/perf/planner.py            # modest
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/perf/planner.py --maps 10 --runs 5 --long-runs 10
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/perf/planner.py              # ~5-10 min, busy 2 cores
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/perf/planner.py --maps 5 --runs 5 --long-runs 10
 
-The default planner in `planners.core.DEFAULT_PLANNER` is the one with the best
-success x suboptimality at a median planning time nearest the target in this table.
+Planning times on a shared machine are noisy: compare planners within one run (ratios),
+not across runs. `planners.core.DEFAULT_PLANNER` was set from this table.
 """
 from __future__ import annotations
 
 import argparse
 import statistics
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -30,46 +34,70 @@ from occnav.robot.config import load_robot_config  # noqa: E402
 from occnav.world.generate import FAMILIES, generate  # noqa: E402
 from planners import InflatedGrid, PlanRequest, plan  # noqa: E402
 
+PLANNERS = ["hybridconnect", "rrtconnect", "rrtstar", "informedrrtstar", "bitstar", "aorrtc"]
+
+
+def _row(rows, key):
+    return rows.setdefault(key, {"ok": 0, "n": 0, "ms": [], "ratio": []})
+
+
+def _print(rows) -> None:
+    print(f"{'family':<13} {'planner':<16} {'success':>8} {'median ms':>10} {'E/best med':>11} {'E/best p90':>11}")
+    for (family, name), row in rows.items():
+        ratio = row["ratio"] or [np.nan]
+        print(f"{family:<13} {name:<16} {row['ok'] / row['n']:>8.0%} {statistics.median(row['ms']):>10.0f} "
+              f"{np.median(ratio):>11.3f} {np.percentile(ratio, 90):>11.3f}")
+
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--families", nargs="*", default=list(FAMILIES))
-    ap.add_argument("--planners", nargs="*", default=["rrtstar", "informedrrtstar", "bitstar", "rrtconnect", "aorrtc"])
+    ap.add_argument("--planners", nargs="*", default=PLANNERS)
     ap.add_argument("--maps", type=int, default=2, help="maps per family")
-    ap.add_argument("--runs", type=int, default=2, help="seeds per planner and map")
-    ap.add_argument("--long-runs", type=int, default=2)
-    ap.add_argument("--long-iterations", type=int, default=3000)
+    ap.add_argument("--runs", type=int, default=3, help="seeds per planner and map")
+    ap.add_argument("--long-runs", type=int, default=4, help="reference runs per map (the issue: 10)")
+    ap.add_argument("--long-iterations", type=int, default=3000, help="RRT* iterations of a reference run")
+    ap.add_argument("--long-restarts", type=int, default=12, help="hybridconnect restarts of a reference run")
     args = ap.parse_args(argv)
     robot = load_robot_config()
-    rows = {}
+    rows, inflate_ms = {}, []
     jobs = [(f, m) for f in args.families for m in range(args.maps)]
+    t_start = time.perf_counter()
     for family, m in tqdm(jobs, desc="maps", file=sys.stderr):
         spec = generate(family, m)
         grid, origin = world_obstacles(spec)
         base = dict(grid=grid, origin=origin, voxel_m=0.2, start=(*spec.start, 0.0), goal=(*spec.goal, 0.0),
                     costs=robot.planner_costs(), limits=robot.planner_limits(), robot_radius_m=robot.radius_m,
                     robot_height_m=robot.height_m)
+        t = time.perf_counter()
         g = InflatedGrid.from_request(PlanRequest(**base))
-        ref = [plan(PlanRequest(**base, planner="rrtstar", seed=100 + k, max_iterations=args.long_iterations,
-                                time_budget_s=60.0), grid=g) for k in range(args.long_runs)]
+        inflate_ms.append((time.perf_counter() - t) * 1000)
+        ref = []
+        for k in range(args.long_runs):
+            name = ("rrtstar", "hybridconnect")[k % 2]
+            ref.append(plan(PlanRequest(**base, planner=name, seed=100 + k, time_budget_s=120.0,
+                                        max_iterations=args.long_iterations if name == "rrtstar" else None,
+                                        restarts=args.long_restarts), grid=g))
         best = min([r.energy_j for r in ref if r.success], default=np.inf)
         results = {}
         for name in args.planners:
-            results[name] = [plan(PlanRequest(**base, planner=name, seed=s, time_budget_s=10.0)) for s in range(args.runs)]
+            results[name] = [plan(PlanRequest(**base, planner=name, seed=s, time_budget_s=10.0), grid=g)
+                             for s in range(args.runs)]
             best = min([best] + [r.energy_j for r in results[name] if r.success])
         for name, rs in results.items():
-            row = rows.setdefault((family, name), {"ok": 0, "n": 0, "ms": [], "ratio": []})
-            for r in rs:
-                row["n"] += 1
-                row["ok"] += r.success
-                row["ms"].append(r.planning_time_s * 1000)
-                if r.success and np.isfinite(best):
-                    row["ratio"].append(r.energy_j / best)
-    print(f"{'family':<13} {'planner':<16} {'success':>8} {'median ms':>10} {'E/best med':>11} {'E/best p90':>11}")
-    for (family, name), row in rows.items():
-        ratio = row["ratio"] or [np.nan]
-        print(f"{family:<13} {name:<16} {row['ok'] / row['n']:>8.0%} {statistics.median(row['ms']):>10.0f} "
-              f"{np.median(ratio):>11.3f} {np.percentile(ratio, 90):>11.3f}")
+            for key in ((family, name), ("all", name)):
+                row = _row(rows, key)
+                for r in rs:
+                    row["n"] += 1
+                    row["ok"] += r.success
+                    row["ms"].append(r.planning_time_s * 1000)
+                    if r.success and np.isfinite(best):
+                        row["ratio"].append(r.energy_j / best)
+    rows = dict(sorted(rows.items(), key=lambda kv: (kv[0][0] == "all", list(FAMILIES).index(kv[0][0])
+                                                     if kv[0][0] in FAMILIES else 0)))
+    _print(rows)
+    print(f"grid inflation per map: median {statistics.median(inflate_ms):.0f} ms; "
+          f"benchmark wall time {time.perf_counter() - t_start:.0f} s")
     return 0
 
 

@@ -1,8 +1,6 @@
 """`occnav dataset`: generate a synthetic SSC dataset (SemanticKITTI layout) from the worlds."""
 from __future__ import annotations
 
-import argparse
-
 from occnav.errors import ConfigError
 
 
@@ -17,26 +15,28 @@ def register(subparsers) -> None:
         "dataset", help="generate a synthetic scene-completion dataset",
         description="Generate worlds, scan them along feasible routes (driving and flying) and write "
                     "SemanticKITTI-layout sequences (one per world) with splits.yaml and dataset.yaml.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("--families", type=_families, required=True,
                    help="comma-separated world families (the test family is withheld from train/val)")
     p.add_argument("--worlds", type=int, required=True, help="training worlds (one sequence each)")
     p.add_argument("--frames-per-world", type=int, required=True)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="world seeds derive from it (default 0)")
     p.add_argument("--out", required=True, help="dataset directory")
-    p.add_argument("--workers", type=int, default=1, help="processes, one world per task")
+    p.add_argument("--workers", type=int, default=1, help="processes, one world per task (default 1)")
     p.add_argument("--val-worlds", type=int, default=None, help="default: max(1, worlds // 8)")
     p.add_argument("--test-worlds", type=int, default=None, help="default: as many as val worlds")
     p.add_argument("--test-family", default=DEFAULT_TEST_FAMILY,
-                   help="family withheld from training for the zero-shot test split ('none': no test split)")
-    p.add_argument("--lidar", choices=LIDAR_PRESETS, default="vlp16")
+                   help="family withheld from training for the zero-shot test split (default "
+                        f"{DEFAULT_TEST_FAMILY}; 'none': no test split)")
+    p.add_argument("--lidar", choices=LIDAR_PRESETS, default="vlp16", help="occnav.lidar preset (default vlp16)")
     p.add_argument("--azimuth-steps", type=int, default=None,
                    help="rays per beam per revolution (default: the preset's, as trials use: 1800 for vlp16)")
     p.add_argument("--full-scan", action="store_true",
                    help="cast all 360 deg (default: only the half revolution facing the grid)")
     p.add_argument("--fly-fraction", type=float, default=0.25,
-                   help="fraction of frames flown where driving would be possible")
+                   help="fraction of frames flown where driving would be possible (default 0.25)")
+    p.add_argument("--resume", action="store_true",
+                   help="keep sequences that an interrupted run with the same parameters finished")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
 
@@ -52,7 +52,8 @@ def run(args) -> int:
         test_family=args.test_family, lidar=args.lidar, azimuth_steps=args.azimuth_steps,
         fly_fraction=args.fly_fraction, full_scan=args.full_scan,
     )
-    summary = generate_dataset(config, args.out, workers=args.workers, progress=not args.no_progress)
+    summary = generate_dataset(config, args.out, workers=args.workers, progress=not args.no_progress,
+                               resume=args.resume)
     counts = {s: sum(1 for t in summary.sequences if t.split == s) for s in ("train", "val", "test")}
     print(f"wrote {summary.frames} frames in {len(summary.sequences)} sequences "
           f"(train {counts['train']}, val {counts['val']}, test {counts['test']}) to {summary.out} "

@@ -53,15 +53,23 @@ class SSCModel(nn.Module):
     @torch.no_grad()
     def predict(self, points: np.ndarray, occupancy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """points [N, 4] (grid frame: x, y, z, intensity), occupancy bool [X, Y, Z]
-        -> (labels uint8 [X, Y, Z], probs float32 [20, X, Y, Z])."""
+        -> (labels uint8 [X, Y, Z], probs float32 [20, X, Y, Z]).
+
+        `probs` may be a strided view (no copy); np.ascontiguousarray it if you need C order."""
         was_training = self.training
         self.eval()
         try:
             logits = self(self.make_batch(points, occupancy))["logits"][0]
         finally:
             self.train(was_training)
-        # torch.max over the class axis is ~4x faster on the CPU than softmax + argmax there
-        best, labels = torch.max(logits.float(), dim=0)
-        probs = torch.exp(logits.float() - best)
+        # Work in the logits' memory order (the heads emit (class, z, y, x) or (class, z, x, y)):
+        # reductions over the strided [20, X, Y, Z] view are ~5x slower on the CPU.
+        order = sorted(range(1, 4), key=lambda d: -logits.stride(d))
+        raw = logits.float().permute(0, *order)
+        back = [0] + [1 + order.index(d) for d in range(1, 4)]
+        best, labels = torch.max(raw, dim=0)
+        probs = torch.exp(raw - best)
         probs /= probs.sum(dim=0)
+        probs = probs.permute(*back)
+        labels = labels.permute(*[b - 1 for b in back[1:]]).contiguous()
         return labels.to(torch.uint8).cpu().numpy(), probs.cpu().numpy()

@@ -1,0 +1,29 @@
+# The full benchmark: 30 generated worlds per family (seeds 0..29) x 2 trial seeds x 4 modules
+# = 960 trials. Same trial settings as table3.yaml. Parallel: --workers N, or --backend ray on a cluster;
+# resumable with --resume. occnav bench experiments/table3_full.yaml --out results/table3_full
+name: table3_full
+worlds:
+  families:
+    wall-pillars: 30
+    urban: 30
+    forest: 30
+    corridor: 30
+perception: [none, sconet, occrwkv, oracle]
+trials_per_world: 2
+seed: 0
+trial:
+  lidar: VLP16
+  lidar_h_res: 600          # mapping scans at 0.6 deg azimuth (perception scans use the full 1800)
+  lidar_rate_hz: 10.0
+  perception_period_s: 0.5
+  replan_period_s: 1000.0    # event-driven: replan when the path turns invalid on the new map or ends (see README note)
+  control_dt_s: 0.05
+  goal_tolerance_m: 0.5
+  time_limit_s: 60.0
+  max_planning_failures: 5
+  planner_time_budget_s: 2.0
+  unknown_policy: optimistic
+  map:
+    prediction_policy: replace
+    observed_wins: true
+    carve_stride: 2
