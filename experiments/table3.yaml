@@ -1,7 +1,9 @@
 # The default benchmark (`make run` = `occnav bench`): the paper's Table III analog.
-# Sized to finish in <= 15 min on a 2-core machine with the trained models (see README for
-# the measured per-trial times): 2 generated worlds per family x 1 seed x 4 modules = 32 trials.
-# Worlds are fixed by (family, seed) and were not chosen to favour any module.
+# Sized for <= 15 min on a 2-core machine with --workers 2: 2 generated worlds per family
+# (consecutive seeds 100, 101) x 1 seed x 4 modules = 32 trials. Estimate from measured CPU
+# times (loaded machine, OMP_NUM_THREADS=1): none/oracle 10-35 CPU s per trial, network
+# inference ~0.37 CPU s per perception tick (2 per sim s) -> ~45 CPU s per network trial;
+# 16 x 45 + 16 x 20 = ~1040 CPU s / 2 workers = ~9 min. Worlds were not chosen to favour any module.
 name: table3
 worlds:
   families:
@@ -17,14 +19,14 @@ trial:
   lidar_h_res: 600          # mapping scans at 0.6 deg azimuth (perception scans use the full 1800)
   lidar_rate_hz: 10.0
   perception_period_s: 0.5
-  replan_period_s: 1000.0    # event-driven: replan when the path turns invalid on the new map or ends (see README note)
+  replan_period_s: 1.0       # and whenever the path turns invalid on the new map or ends
   control_dt_s: 0.05
   goal_tolerance_m: 0.5
-  time_limit_s: 60.0
+  time_limit_s: 120.0        # sim s: without perception the robot may explore along a 20 m wall first
   max_planning_failures: 5
   planner_time_budget_s: 2.0
   unknown_policy: optimistic
   map:
-    prediction_policy: replace
+    prediction_policy: window  # replace inside the perceived footprint (see occnav/mapping.py)
     observed_wins: true
     carve_stride: 2

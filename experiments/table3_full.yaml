@@ -16,14 +16,14 @@ trial:
   lidar_h_res: 600          # mapping scans at 0.6 deg azimuth (perception scans use the full 1800)
   lidar_rate_hz: 10.0
   perception_period_s: 0.5
-  replan_period_s: 1000.0    # event-driven: replan when the path turns invalid on the new map or ends (see README note)
+  replan_period_s: 1.0       # and whenever the path turns invalid on the new map or ends
   control_dt_s: 0.05
   goal_tolerance_m: 0.5
-  time_limit_s: 60.0
+  time_limit_s: 120.0        # sim s: without perception the robot may explore along a 20 m wall first
   max_planning_failures: 5
   planner_time_budget_s: 2.0
   unknown_policy: optimistic
   map:
-    prediction_policy: replace
+    prediction_policy: window  # replace inside the perceived footprint (see occnav/mapping.py)
     observed_wins: true
     carve_stride: 2

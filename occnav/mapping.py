@@ -17,8 +17,15 @@ Observed layer (log-odds, per voxel, float32):
 
 Predicted layer (bool): voxels the perception module says are occupied, transformed from its
 local grid into the world map. The policy (`MapConfig`):
-    - `prediction_policy="replace"` (default, AGRNav): each perception cycle replaces the
-      previous prediction (predictions are not accumulated); "accumulate" ORs them.
+    - `prediction_policy="window"` (default): each perception cycle replaces the previous
+      prediction inside the horizontal footprint of its local grid (the region it looked at)
+      and leaves older predictions outside it; "replace" (AGRNav's literal policy) drops the
+      whole previous prediction; "accumulate" ORs them. Why not "replace": the local grid
+      only covers 25.6 m ahead of the robot, so when the robot turns (e.g. to reach a take-off
+      point) a global replace forgets the obstacles behind its new heading, they become
+      UNKNOWN (free under the optimistic policy) and the next replan routes through them;
+      measured on wall-pillars:101 with the oracle: the robot turned back and drove to the map
+      edge around a "gap" in the forgotten wall, timing out, while "window" reaches the goal.
     - `observed_wins=True` (default): a voxel the robot has observed keeps its observed state;
       predictions only fill UNKNOWN voxels. False lets a prediction override observed free
       space (what AGRNav's planner map effectively does).
@@ -61,14 +68,15 @@ class MapConfig:
     free_range_m: float | None = None  # carve free space only this far along each ray (None: all)
     carve_misses: bool = True        # rays without a return carve free space up to max range
     carve_stride: int = 1            # carve free space along every k-th ray, offset rotating per scan
-    prediction_policy: str = "replace"  # "replace" (AGRNav) or "accumulate"
+    prediction_policy: str = "window"   # "window" (default), "replace" (AGRNav, global) or "accumulate"
     observed_wins: bool = True
     predicted_exclude_classes: tuple[int, ...] = GROUND_CLASSES
     input_mode: str = "scan"         # "scan" (single scan, as in training) or "accumulated"
 
     def __post_init__(self):
-        if self.prediction_policy not in ("replace", "accumulate"):
-            raise ConfigError(None, "map.prediction_policy", f"must be replace or accumulate, got {self.prediction_policy!r}")
+        if self.prediction_policy not in ("replace", "window", "accumulate"):
+            raise ConfigError(None, "map.prediction_policy",
+                              f"must be replace, window or accumulate, got {self.prediction_policy!r}")
         if self.input_mode not in ("scan", "accumulated"):
             raise ConfigError(None, "map.input_mode", f"must be scan or accumulated, got {self.input_mode!r}")
         if self.carve_stride < 1:
@@ -212,6 +220,8 @@ class VoxelMap:
         c = self.config
         if c.prediction_policy == "replace":
             self.predicted[:] = False
+        elif c.prediction_policy == "window":
+            self.predicted[self.window_columns(grid, pose)] = False
         labels = np.asarray(labels)
         keep = labels > 0
         if c.predicted_exclude_classes:
@@ -223,6 +233,28 @@ class VoxelMap:
             world = world[world[:, 2] >= c.ground_z_m]
             self.predicted.reshape(-1)[self._flat(world)] = True
         return int(self.predicted.sum())
+
+    def window_columns(self, grid: GridSpec = NAV_GRID, pose=(0.0, 0.0, 0.0, 0.0)) -> np.ndarray:
+        """bool [X, Y]: map columns whose centre lies inside the local grid's horizontal
+        footprint at `pose` (the region one perception cycle covers)."""
+        x, y, _, yaw = pose
+        (lx0, lx1), (ly0, ly1) = grid.lims[0], grid.lims[1]
+        corners = np.array([[lx0, ly0], [lx0, ly1], [lx1, ly0], [lx1, ly1]])
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        wx = x + cy * corners[:, 0] - sy * corners[:, 1]
+        wy = y + sy * corners[:, 0] + cy * corners[:, 1]
+        g, v = self.grid, self.config.voxel_m
+        out = np.zeros(self.dims[:2], dtype=bool)
+        i0, i1 = (np.clip(np.floor((np.array([wx.min(), wx.max()]) - g.origin[0]) / v).astype(int) + [0, 1], 0, self.dims[0]))
+        j0, j1 = (np.clip(np.floor((np.array([wy.min(), wy.max()]) - g.origin[1]) / v).astype(int) + [0, 1], 0, self.dims[1]))
+        if i1 <= i0 or j1 <= j0:
+            return out
+        cx = g.origin[0] + (np.arange(i0, i1) + 0.5) * v - x
+        cyy = g.origin[1] + (np.arange(j0, j1) + 0.5) * v - y
+        u = cy * cx[:, None] + sy * cyy[None, :]       # local x of each column centre
+        w = -sy * cx[:, None] + cy * cyy[None, :]      # local y
+        out[i0:i1, j0:j1] = (u >= lx0) & (u < lx1) & (w >= ly0) & (w < ly1)
+        return out
 
     def clear_prediction(self) -> None:
         self.predicted[:] = False

@@ -4,8 +4,9 @@ Loop (fixed control steps of `control_dt_s`, sim time):
     - every 1 / lidar_rate_hz: a LiDAR scan from the robot's sensor pose, inserted in the map;
     - every perception_period_s: the perception module completes the local grid of the latest
       scan; its prediction replaces the map's predicted layer (`occnav.mapping`); predicted
-      voxels within `prediction_clear_radius_m` of the robot are dropped (AGRNav only marks
-      predictions outside the robot radius), so a hallucination never swallows the start;
+      voxels within `prediction_clear_radius_m` of the robot and of the goal are dropped
+      (AGRNav only marks predictions outside the robot radius; the goal is free ground by the
+      task's definition), so a hallucination never swallows the start or the goal;
     - replan every replan_period_s, when the map changed and the rest of the current path is
       no longer valid on it, or when the path ended short of the goal; on a planning failure
       the robot keeps a still-valid path or holds, and retries after `retry_s`;
@@ -56,7 +57,7 @@ class TrialConfig:
     replan_period_s: float = 1.0
     control_dt_s: float = 0.05
     goal_tolerance_m: float = 0.5
-    time_limit_s: float = 120.0
+    time_limit_s: float = 120.0          # sim s; `none` may explore along a 20 m wall first
     max_planning_failures: int = 5
     retry_s: float = 0.2
     planner: str | None = None           # None: the planners package's measured default
@@ -69,6 +70,14 @@ class TrialConfig:
     # remaining path's energy: sampling planners return a different route each call, and
     # switching every second makes the robot dither between them
     replan_improvement: float = 0.05
+    # the world ends at its bounds: the planner map's outer ring of voxels is an obstacle, so
+    # that no optimistic (unknown = free) route squeezes past a wall's end along the map edge
+    fence_world_bounds: bool = True
+    # a new path that leaves the robot's current direction of motion by more than this angle
+    # starts from the robot's braking point instead (the straight stop along its velocity is
+    # prepended): a moving robot cannot follow a path from rest at its current position, and
+    # its overshoot would cross space the planner never checked
+    brake_turn_deg: float = 30.0
     escape_radius_m: float = 1.0         # start inside the inflated map: plan from the nearest valid point
     prediction_clear_radius_m: float = 0.6
     latency_mode: bool = False
@@ -196,7 +205,8 @@ class _Clearance:
 
 
 def simulate(world, perception="none", seed: int = 0, config: TrialConfig = TrialConfig(),
-             checkpoint: str | None = None) -> TrialResult:
+             checkpoint: str | None = None, log=None) -> TrialResult:
+    """`log`: optional callable(str) that receives one line per planning decision (debugging)."""
     import pybullet as p
 
     from occnav.lidar import Lidar
@@ -240,6 +250,7 @@ def simulate(world, perception="none", seed: int = 0, config: TrialConfig = Tria
         path: PlanResult | None = None
         path_t0 = 0.0
         inflated = None            # InflatedGrid of the current map, rebuilt when it changes
+        last_blocked = None
         map_changed = False
         failures = 0
         replans = plan_failures = 0
@@ -253,6 +264,8 @@ def simulate(world, perception="none", seed: int = 0, config: TrialConfig = Tria
 
         def request(pos, mode):
             grid, origin, voxel = vmap.planner_grid("keep")
+            if cfg.fence_world_bounds:
+                _fence(grid)
             return PlanRequest(grid=grid, origin=origin, voxel_m=voxel, start=tuple(float(v) for v in pos),
                                goal=tuple(goal), costs=costs, limits=limits,
                                robot_radius_m=robot_cfg.radius_m + cfg.planning_margin_m,
@@ -293,20 +306,28 @@ def simulate(world, perception="none", seed: int = 0, config: TrialConfig = Tria
                 else:
                     vmap.insert_prediction(comp.labels, module.grid, gpose)
                     _clear_near(vmap, s.position, cfg.prediction_clear_radius_m)
+                    _clear_near(vmap, goal, cfg.prediction_clear_radius_m)
                     map_changed = True
                 next_perc += cfg.perception_period_s
             if pending_pred is not None and t >= pending_pred[0] - eps:
                 vmap.insert_prediction(pending_pred[1], module.grid, pending_pred[2])
                 _clear_near(vmap, s.position, cfg.prediction_clear_radius_m)
+                _clear_near(vmap, goal, cfg.prediction_clear_radius_m)
                 pending_pred, map_changed = None, True
             if pending_path is not None and t >= pending_path[0] - eps:
                 adopt(pending_path[1])
                 pending_path = None
             # ---- replan
             mode = "fly" if s.mode in AIRBORNE else "drive"
-            fresh = map_changed or inflated is None
-            if fresh:
-                inflated = InflatedGrid.from_request(request(s.position, mode))
+            fresh = False
+            if map_changed or inflated is None:
+                req = request(s.position, mode)
+                # only blocked voxels shape the inflated map (unknown ones too when pessimistic):
+                # most scans only turn unknown into free, and then the rebuild is skipped
+                blocked = _blocked(req.grid, cfg.unknown_policy)
+                if inflated is None or not np.array_equal(blocked, last_blocked):
+                    inflated = InflatedGrid.from_request(req)
+                    last_blocked, fresh = blocked, True
                 map_changed = False
             periodic = t >= next_plan - eps
             need = periodic or (path is not None and robot.controller.path_done)
@@ -314,10 +335,24 @@ def simulate(world, perception="none", seed: int = 0, config: TrialConfig = Tria
             if path is not None and fresh and pending_path is None and not robot.controller.path_done:
                 invalid = not path_is_valid(path, inflated, t - path_t0)
                 need = need or invalid
+                if invalid and log is not None:
+                    from planners.core import _remaining
+                    rem = _remaining(path, t - path_t0)
+                    bad = np.flatnonzero(~inflated.path_valid(rem)) if len(rem) > 1 else [0]
+                    log(f"  invalid at t={t:.2f}: segment {bad[:3]} of {len(rem) - 1}: "
+                        f"{np.round(rem[bad[0]], 2).tolist()} -> {np.round(rem[min(bad[0] + 1, len(rem) - 1)], 2).tolist()}")
             if need and pending_path is None:
                 res = _plan_with_escape(plan, request, inflated, s.position, mode, cfg.escape_radius_m,
                                         robot_cfg.drive_speed_mps)
+                if res.success and path is not None and cfg.brake_turn_deg < 180:
+                    res = _brake_first(res, plan, request, inflated, s, mode, robot_cfg, cfg.brake_turn_deg)
                 plan_lat.append(res.planning_time_s)
+                if log is not None:
+                    wp = np.round(np.asarray(res.waypoints)[:4], 2).tolist() if res.success else []
+                    log(f"t={t:.2f} pos={np.round(s.position, 2).tolist()} yaw={s.yaw:.2f} mode={s.mode} "
+                        f"E={s.total_energy_j:.0f} periodic={periodic} invalid={invalid} ok={res.success} "
+                        f"E_new={res.energy_j:.0f} E_old={_remaining_energy(path, t - path_t0, costs) if path is not None else None} "
+                        f"wp={wp} modes={list(res.modes)[:4]} msg={res.message}")
                 keep_old = (res.success and path is not None and not invalid and not robot.controller.path_done
                             and res.energy_j >= (1.0 - cfg.replan_improvement)
                             * _remaining_energy(path, t - path_t0, costs))
@@ -426,6 +461,55 @@ def _plan_with_escape(plan, request, inflated, position, mode, escape_radius_m, 
     dt = float(np.linalg.norm(esc - position)) / (0.5 * speed_mps)
     res2.waypoints = np.vstack([np.asarray(position, dtype=np.float64)[None, :], res2.waypoints])
     res2.times_s = np.concatenate([[0.0], np.asarray(res2.times_s) + dt])
+    res2.modes = [mode] + list(res2.modes)
+    return res2
+
+
+def _blocked(grid: np.ndarray, unknown_policy: str) -> np.ndarray:
+    from planners.api import OCCUPIED, UNKNOWN
+
+    b = grid == OCCUPIED
+    if unknown_policy == "pessimistic":
+        b |= grid == UNKNOWN
+    return b
+
+
+def _fence(grid: np.ndarray) -> None:
+    """Mark the outermost voxel columns of a planner grid [X, Y, Z] occupied (in place)."""
+    from planners.api import OCCUPIED
+
+    grid[[0, -1], :, :] = OCCUPIED
+    grid[:, [0, -1], :] = OCCUPIED
+
+
+def _brake_first(res, plan, request, inflated, state, mode, robot_cfg, turn_deg: float):
+    """`res`, or a plan from the robot's braking point with the stop prepended when `res`
+    turns away from the current velocity by more than `turn_deg` (or changes height first)."""
+    v = np.asarray(state.velocity, dtype=np.float64).copy()
+    if mode == "drive":
+        v[2] = 0.0
+    speed = float(np.linalg.norm(v))
+    if speed < 0.2:
+        return res
+    pos = np.asarray(state.position, dtype=np.float64)
+    w = np.asarray(res.waypoints, dtype=np.float64)
+    far = np.flatnonzero(np.linalg.norm(w - pos, axis=1) >= 0.3)
+    if len(far):
+        d = (w[far[0]] - pos) / np.linalg.norm(w[far[0]] - pos)
+        if float(d @ v) / speed >= math.cos(math.radians(turn_deg)):
+            return res
+    accel = robot_cfg.drive_accel_mps2 if mode == "drive" else robot_cfg.fly_accel_mps2
+    stop_m = speed * speed / (2.0 * accel)
+    stop = pos + v / speed * stop_m
+    stop[2] = max(stop[2], 0.0)
+    if not inflated.is_valid(stop[None])[0] or not inflated.segment_valid(pos, stop):
+        return res
+    res2 = plan(request(stop, mode), grid=inflated)
+    res2.planning_time_s += res.planning_time_s
+    if not res2.success:
+        return res
+    res2.waypoints = np.vstack([pos[None, :], res2.waypoints])
+    res2.times_s = np.concatenate([[0.0], np.asarray(res2.times_s) + 2.0 * stop_m / speed])
     res2.modes = [mode] + list(res2.modes)
     return res2
 

@@ -7,8 +7,8 @@ a vertical cylinder of radius r whose *bottom* is at the state's z and which occ
 Precomputed once per map (`InflatedGrid.build`):
 - `blocked` = occupied voxels (plus unknown ones under the pessimistic policy).
 - Horizontal inflation, per z layer: a voxel is inflated when a blocked voxel's centre
-  lies within r + voxel (centre to centre) in the same layer, from
-  `scipy.ndimage.distance_transform_edt` on the layer. The extra voxel covers the body
+  lies within r + voxel (centre to centre) in the same layer (a dilation by that disk,
+  as shifted ORs; `scipy.ndimage.distance_transform_edt` for large disks). The extra voxel covers the body
   being anywhere in its voxel and the obstacle filling its voxel: exact along the axes,
   at most (sqrt(2) - 1) x voxel optimistic along diagonals.
 - Vertical extent: `air_ok[i, j, k]` is True when a body whose bottom lies anywhere in
@@ -35,6 +35,32 @@ from planners.api import OCCUPIED, UNKNOWN
 SNAP_M = 0.02  # heights up to this above the ground count as on the ground
 
 
+MAX_DISK_OFFSETS = 400  # above this many disk offsets the distance transform is faster
+
+
+def _inflate_layers(blocked: np.ndarray, voxel_m: float, reach_m: float) -> np.ndarray:
+    """Per z layer: voxels with a blocked voxel's centre closer than `reach_m` (centre to centre)."""
+    if not blocked.any():
+        return np.zeros_like(blocked)
+    k = int(np.ceil(reach_m / voxel_m))
+    o = np.arange(-k, k + 1) * voxel_m
+    disk = np.argwhere(np.hypot(o[:, None], o[None, :]) < reach_m - 1e-9)
+    if len(disk) > MAX_DISK_OFFSETS:
+        # Huge z spacing makes the 3D transform a per-layer 2D one; layers without any
+        # blocked voxel get distances far beyond the threshold.
+        dist = ndimage.distance_transform_edt(~blocked, sampling=(voxel_m, voxel_m, 1e6))
+        return dist < reach_m - 1e-9
+    # the same set as the distance transform's threshold, as an OR of shifted copies (a
+    # dilation by the disk): ~30x faster for the robot's few-voxel radius
+    X, Y, _ = blocked.shape
+    pad = np.zeros((X + 2 * k, Y + 2 * k, blocked.shape[2]), dtype=bool)
+    pad[k:k + X, k:k + Y] = blocked
+    out = np.zeros_like(blocked)
+    for dx, dy in disk:
+        out |= pad[dx:dx + X, dy:dy + Y]
+    return out
+
+
 @dataclass
 class InflatedGrid:
     air_ok: np.ndarray        # bool [X, Y, Z]: a body with bottom in layer k fits
@@ -59,12 +85,7 @@ class InflatedGrid:
         blocked = grid == OCCUPIED
         if unknown_policy == "pessimistic":
             blocked |= grid == UNKNOWN
-        inflated = np.zeros_like(blocked)
-        if blocked.any():
-            # Huge z spacing makes the 3D transform a per-layer 2D one; layers without any
-            # blocked voxel get distances far beyond the threshold.
-            dist = ndimage.distance_transform_edt(~blocked, sampling=(voxel_m, voxel_m, 1e6))
-            inflated = dist < robot_radius_m + voxel_m - 1e-9
+        inflated = _inflate_layers(blocked, voxel_m, robot_radius_m + voxel_m)
         n_up = int(np.ceil(robot_height_m / voxel_m - 1e-9))
         # any inflation in layers k..k+n_up, via a cumulative sum along z (sky above is free)
         padded = np.concatenate([inflated, np.zeros((X, Y, n_up + 1), bool)], axis=2)

@@ -69,7 +69,7 @@ def test_prediction_replace_accumulate_and_observed_wins():
     lab[10, 64, 3] = 13   # building 2.1 m ahead, 0.6 m up (grid frame)
     lab[20, 64, 0] = 9    # road: never an obstacle
     lab[30, 64, 0] = 13   # in the ground layer: dropped (flat ground assumed)
-    m = VoxelMap((-10, -10, 10, 10))
+    m = VoxelMap((-10, -10, 10, 10), MapConfig(prediction_policy="replace"))
     n = m.insert_prediction(lab, NAV_GRID, (0.0, 0.0, 0.0, np.pi / 2))
     assert n == 1
     # yaw 90 deg: grid centre (2.1, 0.1, 0.6) -> world (-0.1, 2.1, 0.6) -> voxel (49, 60, 3)
@@ -94,6 +94,23 @@ def test_prediction_replace_accumulate_and_observed_wins():
         (i, j, k), = np.argwhere(mm.predicted)
         assert (i, j, k) == (50, 50, 4) and mm.observed[i, j, k]
         assert mm.planner_grid()[0][i, j, k] == expect
+
+
+def test_window_policy_replaces_only_inside_the_new_grid_footprint():
+    lab = np.zeros(NAV_GRID.dims, np.uint8)
+    lab[10, 64, 3] = 13                     # 2.1 m ahead of the grid origin, 0.6 m up
+    m = VoxelMap((-10, -10, 10, 10))        # default policy: window
+    assert m.config.prediction_policy == "window"
+    m.insert_prediction(lab, NAV_GRID, (0.0, 0.0, 0.0, np.pi / 2))    # world (-0.1, 2.1)
+    # facing -x from x = 5: the footprint covers x in (-20.6, 5], |y| <= 12.8: the voxel is
+    # inside and the empty prediction replaces it
+    cols = m.window_columns(NAV_GRID, (5.0, 0.0, 0.0, np.pi))
+    assert cols[49, 60] and not cols[80, 60]            # x = 6.1 lies behind that robot
+    # facing +x from x = 0: the voxel (x = -0.1) lies behind the footprint and is kept
+    assert m.insert_prediction(np.zeros_like(lab), NAV_GRID, (0.0, 0.0, 0.0, 0.0)) == 1
+    assert m.insert_prediction(np.zeros_like(lab), NAV_GRID, (5.0, 0.0, 0.0, np.pi)) == 0
+    # the footprint of the 25.6 x 25.6 m grid covers at most that area of 0.2 m columns
+    assert 0 < m.window_columns(NAV_GRID, (0.0, 0.0, 0.0, 0.7)).sum() <= 128 * 128
 
 
 def test_local_input_single_scan_in_footprint_frame():

@@ -101,3 +101,33 @@ def test_network_module_from_a_checkpoint_runs_in_a_trial(worlds, tmp_path):
     assert row["perception"] == "sconet" and row["perception_calls"] >= 1
     assert row["perception_latency_mean_s"] > 0
     assert row["status"] in ("success", "collision", "timeout", "planning_failure")
+
+
+def test_a_turning_replan_starts_from_the_braking_point():
+    from types import SimpleNamespace
+
+    from occnav.robot import load_robot_config
+    from occnav.trial import _brake_first, _fence
+    from planners import PlanRequest
+    from planners.core import plan
+    from planners.grid import InflatedGrid
+
+    rc = load_robot_config(None)
+    grid = np.zeros((40, 40, 16), np.int8)
+    _fence(grid)
+    assert grid[0].all() and grid[:, -1].all() and not grid[1:-1, 1:-1].any()
+
+    def request(pos, mode, goal=(2.0, -3.0, 0.0)):
+        return PlanRequest(grid=grid, origin=(-4.0, -4.0, -0.1), voxel_m=0.2, start=tuple(pos), goal=goal,
+                           costs=rc.planner_costs(), limits=rc.planner_limits(), start_mode=mode, seed=0,
+                           robot_radius_m=0.4, max_iterations=200)
+
+    g = InflatedGrid.from_request(request((0, 0, 0), "drive"))
+    state = SimpleNamespace(position=np.zeros(3), velocity=np.array([1.0, 0.0, 0.0]))
+    turn = plan(request((0, 0, 0), "drive"), grid=g)                     # the goal lies behind-right
+    out = _brake_first(turn, plan, request, g, state, "drive", rc, 30.0)
+    # v^2 / (2 a) = 0.5 m straight ahead first, reached after 2 d / v = 1 s, then the new path
+    assert np.allclose(out.waypoints[0], 0.0) and np.allclose(out.waypoints[1], [0.5, 0.0, 0.0])
+    assert out.times_s[1] == pytest.approx(1.0) and len(out.modes) == len(out.waypoints) - 1
+    ahead = plan(request((0, 0, 0), "drive", goal=(3.0, 0.0, 0.0)), grid=g)  # straight on: unchanged
+    assert _brake_first(ahead, plan, request, g, state, "drive", rc, 30.0) is ahead

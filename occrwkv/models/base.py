@@ -50,26 +50,36 @@ class SSCModel(nn.Module):
         return {"points": torch.from_numpy(p5).to(dev),
                 "occupancy": torch.from_numpy(occ.astype(np.float32))[None].to(dev)}
 
-    @torch.no_grad()
-    def predict(self, points: np.ndarray, occupancy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def predict(self, points: np.ndarray, occupancy: np.ndarray,
+                with_probs: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """points [N, 4] (grid frame: x, y, z, intensity), occupancy bool [X, Y, Z]
-        -> (labels uint8 [X, Y, Z], probs float32 [20, X, Y, Z]).
+        -> (labels uint8 [X, Y, Z], probs float32 [20, X, Y, Z] or None).
 
-        `probs` may be a strided view (no copy); np.ascontiguousarray it if you need C order."""
+        Labels are the argmax of the logits (first class on exact ties). `with_probs=False`
+        skips the softmax over the ~5 M logits (about a fifth of a nav frame on the CPU) and
+        returns None in its place. `probs` may be a strided view (no copy);
+        np.ascontiguousarray it if you need C order."""
         was_training = self.training
         self.eval()
         try:
-            logits = self(self.make_batch(points, occupancy))["logits"][0]
+            # inference_mode: nothing of a predict outlives it (rulebooks are per call)
+            with torch.inference_mode():
+                logits = self(self.make_batch(points, occupancy))["logits"][0]
+                return self._postprocess(logits, with_probs)
         finally:
             self.train(was_training)
+
+    @staticmethod
+    def _postprocess(logits: torch.Tensor, with_probs: bool) -> tuple[np.ndarray, np.ndarray | None]:
         # Work in the logits' memory order (the heads emit (class, z, y, x) or (class, z, x, y)):
         # reductions over the strided [20, X, Y, Z] view are ~5x slower on the CPU.
         order = sorted(range(1, 4), key=lambda d: -logits.stride(d))
         raw = logits.float().permute(0, *order)
         back = [0] + [1 + order.index(d) for d in range(1, 4)]
-        best, labels = torch.max(raw, dim=0)
-        probs = torch.exp(raw - best)
-        probs /= probs.sum(dim=0)
-        probs = probs.permute(*back)
+        labels = torch.max(raw, dim=0).indices.to(torch.uint8)
         labels = labels.permute(*[b - 1 for b in back[1:]]).contiguous()
-        return labels.to(torch.uint8).cpu().numpy(), probs.cpu().numpy()
+        probs = None
+        if with_probs:
+            # one fused pass; softmax over the outer (class) axis of a contiguous block
+            probs = torch.softmax(raw, dim=0).permute(*back).cpu().numpy()
+        return labels.cpu().numpy(), probs
