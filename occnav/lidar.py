@@ -120,6 +120,17 @@ class Lidar:
     def __init__(self, config: LidarConfig = VLP16):
         self.config = config
         self.directions = ray_directions(config)  # once per config: scans only rotate them
+        self._aabb_key = self._aabb = None
+
+    def _scene_box(self, client_id: int, body_class: dict[int, int], exclude_ids):
+        """The scene AABB, cached per (client, body_class mapping, exclusions): the world's
+        bodies are static during a trial. The cache holds the mapping itself and compares it by
+        identity and content, so a world rebuilt into a new BuiltWorld is never served a stale box."""
+        key = (client_id, tuple(sorted(body_class.items())), tuple(sorted(exclude_ids)))
+        if self._aabb_key is None or self._aabb_key[0] is not body_class or self._aabb_key[1] != key:
+            self._aabb = _scene_aabb(client_id, body_class, exclude_ids)
+            self._aabb_key = (body_class, key)
+        return self._aabb
 
     def scan(self, client_id: int, sensor_pose_4x4: np.ndarray, rng: np.random.Generator,
              body_class: dict[int, int], exclude_ids=()) -> Scan:
@@ -131,7 +142,7 @@ class Lidar:
         # rays are cut where they leave the scene's bounding box and rays that cannot meet
         # it are misses without casting (a 2x saving for the upper beams in typical worlds).
         if cfg.clip_to_scene:
-            far_m = _exit_range(origin, dirs_w, _scene_aabb(client_id, body_class, exclude_ids),
+            far_m = _exit_range(origin, dirs_w, self._scene_box(client_id, body_class, exclude_ids),
                                 cfg.min_range_m, cfg.max_range_m)
         else:
             far_m = np.full(len(dirs_w), cfg.max_range_m)
@@ -201,7 +212,7 @@ def _scene_aabb(client_id: int, body_class: dict[int, int], exclude_ids) -> tupl
     """Union of the world bodies' AABBs; a level plane spans only its height in z, and its
     +-1e30 extent in x and y becomes +-inf.
 
-    Recomputed every scan (about 1 us a body) so a rebuilt world with reused ids is never stale.
+    `Lidar` caches it per world (`Lidar._scene_box`).
     """
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)

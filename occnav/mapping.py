@@ -11,6 +11,13 @@ Observed layer (log-odds, per voxel, float32):
     k-th ray only (the offset rotates scan by scan, so k consecutive scans cover all rays;
     returns are always inserted): a k-fold cheaper update. A voxel is OCCUPIED when its log-odds > 0, FREE when it
     has been observed and is not occupied, UNKNOWN when no ray ever touched it.
+    Confirmed obstacles stay (`keep_confirmed`, default on): a voxel whose log-odds reached
+    `max_log_odds` (5 scans with a return in it) takes no more miss updates. The worlds are
+    static, and a 0.2 m voxel that a thin trunk or pole only partly fills is crossed by
+    grazing rays that return behind it; seen from afar those misses outnumber its few hits and
+    carved the voxel free again within 2 s. Measured on forest:100 without perception: the
+    route south past a trunk opened and closed as its edge voxels flickered, and the robot
+    shuttled between that route and the long way round for 90 s (timeout).
     Ground: returns below `ground_z_m` (world z) are the ground, not obstacles (flat ground at
     z = 0 is assumed, as by the planner): their voxel is observed but never occupied, so the
     planner map holds obstacles only.
@@ -68,6 +75,7 @@ class MapConfig:
     free_range_m: float | None = None  # carve free space only this far along each ray (None: all)
     carve_misses: bool = True        # rays without a return carve free space up to max range
     carve_stride: int = 1            # carve free space along every k-th ray, offset rotating per scan
+    keep_confirmed: bool = True      # voxels that reached max_log_odds take no more misses (static world)
     prediction_policy: str = "window"   # "window" (default), "replace" (AGRNav, global) or "accumulate"
     observed_wins: bool = True
     predicted_exclude_classes: tuple[int, ...] = GROUND_CLASSES
@@ -122,6 +130,7 @@ class VoxelMap:
         self.observed = np.zeros(self.dims, dtype=bool)
         self.ground = np.zeros(self.dims, dtype=bool)      # observed ground returns
         self.predicted = np.zeros(self.dims, dtype=bool)
+        self.confirmed = np.zeros(self.dims, dtype=bool)   # reached max_log_odds (keep_confirmed)
         self._box_lo = self.grid.origin
         self._box_hi = self.grid.origin + np.array(self.dims) * c.voxel_m
         self.n_scans = 0
@@ -153,22 +162,26 @@ class VoxelMap:
         total = int(n.sum())
         if total == 0:
             return np.zeros(0, dtype=np.int64)
-        ray = np.repeat(np.arange(len(n), dtype=np.int32), n)
-        starts = np.repeat(np.cumsum(n) - n, n)
-        # sample distances in voxel units, then per-axis voxel coordinates in float32
-        t = (np.arange(total, dtype=np.int64) - starts).astype(np.float32)
-        t += np.float32(0.5)
-        t *= np.float32(step / self.config.voxel_m)
+        # sample distances in voxel units, then per-axis voxel coordinates in float32 (the
+        # integers involved stay below 2**24, so the float32 arithmetic is exact where it matters)
+        ft = np.float32 if total < 2 ** 24 else np.float64
+        first = np.repeat((np.cumsum(n) - n).astype(ft), n)
+        t = np.arange(total, dtype=ft)
+        t -= first
+        t += ft(0.5)
+        t *= ft(step / self.config.voxel_m)
         o = ((origin - self._box_lo) / self.config.voxel_m).astype(np.float32)
-        flat = np.zeros(total, dtype=np.int64)
+        itype = np.int32 if self.log_odds.size < 2 ** 31 else np.int64
+        flat = np.zeros(total, dtype=itype)
         inside = np.ones(total, dtype=bool)
         for a, size in enumerate(self.dims):
-            c = dirs[:, a].astype(np.float32)[ray]
+            c = np.repeat(dirs[:, a].astype(np.float32), n)
             c *= t
             c += o[a]
-            ia = np.floor(c).astype(np.int64)
-            inside &= (ia >= 0) & (ia < size)
-            flat = flat * size + ia
+            inside &= c >= 0
+            inside &= c < size
+            flat *= size
+            flat += c.astype(itype)   # truncation is the floor for the c >= 0 that are kept
         return flat[inside]
 
     def update(self, scan) -> None:
@@ -204,9 +217,13 @@ class VoxelMap:
         ground = np.zeros(n_vox, dtype=bool)
         ground[self._flat(hits_w[is_ground])] = True
         free &= ~hit
+        if c.keep_confirmed:
+            free &= ~self.confirmed.reshape(-1)
         lo = self.log_odds.reshape(-1)
         lo[free] = np.maximum(lo[free] + c.miss_log_odds, c.min_log_odds)
         lo[hit] = np.minimum(lo[hit] + c.hit_log_odds, c.max_log_odds)
+        if c.keep_confirmed:
+            self.confirmed.reshape(-1)[hit] |= lo[hit] >= c.max_log_odds - 1e-6
         obs = self.observed.reshape(-1)
         obs |= free | hit | ground
         self.ground.reshape(-1)[ground] = True

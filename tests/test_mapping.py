@@ -139,3 +139,27 @@ def test_map_dims_round_up_to_whole_voxels():
     m = VoxelMap((0, 0, 1.05, 2.0))
     assert m.dims == (6, 10, 16)
     assert isinstance(m.grid, GridSpec)
+
+
+def test_confirmed_obstacles_survive_grazing_rays_unless_disabled():
+    # forest:100 regression: a trunk's edge voxel seen from close (5 returns -> max log-odds),
+    # then crossed by rays that return behind it (a grazing view from afar); those misses used
+    # to carve it free, which opened and closed a route and made the robot shuttle until timeout
+    pose = pose_matrix(-2.0, 0.05, 0.6, 0.0)
+    close = _scan(np.array([[2.05, 0.0, 0.0]]), pose)                 # return at x = 0.05
+    past = _scan(np.array([[5.0, 0.0, 0.0]]), pose)                   # passes x = 0.05, returns at 3.0
+    ix = lambda x: int((x + 10) / 0.2)
+    for keep, expected in ((True, OCCUPIED), (False, FREE)):
+        m = VoxelMap((-10, -10, 10, 10), MapConfig(keep_confirmed=keep))
+        for _ in range(5):
+            m.update(close)
+        assert m.planner_grid()[0][ix(0.05), 50, 3] == OCCUPIED
+        for _ in range(12):                                            # 12 x -0.4 < -3.5
+            m.update(past)
+        assert m.planner_grid()[0][ix(0.05), 50, 3] == expected
+    # a single hit is not confirmed: misses still clear it (sensor noise, moving objects)
+    m = VoxelMap((-10, -10, 10, 10))
+    m.update(close)
+    for _ in range(3):
+        m.update(past)
+    assert m.planner_grid()[0][ix(0.05), 50, 3] == FREE

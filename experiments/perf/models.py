@@ -8,6 +8,7 @@ the RSS before the first forward) is that model's alone. Input: a synthetic LiDA
 (ground rings thinning with range, faces of boxes towards the sensor), 12k points in the grid
 for `nav`, 60k for `paper`. Latency = median of `--runs` `model.predict` calls (batch 1, the
 post-processing to labels + probabilities included), `--paper-runs` for the paper grid;
+`lbl s` / `lbl FPS` / `lbl cpu` = the same for `predict(..., with_probs=False)` (labels only);
 `cpu s` = median CPU time per predict() summed over threads (robust on a shared machine: with
 1 thread, 1 / cpu s is the frame rate the model would reach on an idle core).
 Training step = forward + loss + backward + Adam step at batch 1 (median of 3, 1 for paper).
@@ -90,6 +91,16 @@ def measure(name: str, config: str, threads: int, runs: int, train_runs: int, se
     res["latency_s"] = statistics.median(times)
     res["latency_min_s"] = min(times)
     res["fps"] = 1.0 / res["latency_s"]
+    # labels only (predict(..., with_probs=False)): what a caller that skips the softmax gets
+    times, cpu = [], []
+    for _ in range(runs):
+        t0, c0 = time.perf_counter(), time.process_time()
+        model.predict(pts, occ, with_probs=False)
+        times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    res["labels_cpu_s"] = statistics.median(cpu)
+    res["labels_latency_s"] = statistics.median(times)
+    res["labels_fps"] = 1.0 / res["labels_latency_s"]
     batch = model.make_batch(pts, occ)
     with torch.no_grad(), FlopCounterMode(display=False) as fc:
         model(batch)
@@ -117,14 +128,15 @@ def measure(name: str, config: str, threads: int, runs: int, train_runs: int, se
 
 def format_rows(rows: list[dict]) -> str:
     head = (f"{'model':8} {'config':6} {'params M':>9} {'used M':>7} {'GFLOPs':>8} {'s/frame':>8} "
-            f"{'FPS':>6} {'cpu s':>6} {'peak MB':>8} {'train s':>8} {'train MB':>9}")
+            f"{'FPS':>6} {'cpu s':>6} {'lbl s':>6} {'lbl FPS':>7} {'lbl cpu':>7} {'peak MB':>8} {'train s':>8} {'train MB':>9}")
     lines = [head]
     for r in rows:
         if "error" in r:
             lines.append(f"{r['model']:8} {r['config']:6} error: {r['error']}")
             continue
         lines.append(f"{r['model']:8} {r['config']:6} {r['params'] / 1e6:9.3f} {r['params_used'] / 1e6:7.3f} "
-                     f"{r['gflops']:8.2f} {r['latency_s']:8.3f} {r['fps']:6.1f} {r['cpu_s']:6.3f} {r['peak_rss_mb']:8.0f} "
+                     f"{r['gflops']:8.2f} {r['latency_s']:8.3f} {r['fps']:6.1f} {r['cpu_s']:6.3f} "
+                     f"{r['labels_latency_s']:6.3f} {r['labels_fps']:7.1f} {r['labels_cpu_s']:7.3f} {r['peak_rss_mb']:8.0f} "
                      f"{r['train_step_s']:8.2f} {r['peak_rss_train_mb']:9.0f}")
     return "\n".join(lines)
 

@@ -6,7 +6,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from ..config import ModelConfig
-from .common import Conv2d, double_conv
+from .common import double_conv
 from .rwkv_adapter import make_bev_rwkv
 
 
@@ -16,9 +16,9 @@ class ARF(nn.Module):
 
     def __init__(self, c: int, c_sem: int, c_com: int):
         super().__init__()
-        self.adapt_sem = Conv2d(c_sem, c, 1)
-        self.adapt_com = Conv2d(c_com, c, 1)
-        self.att = nn.ModuleList([Conv2d(c, c, 1) for _ in range(3)])
+        self.adapt_sem = nn.Conv2d(c_sem, c, 1)
+        self.adapt_com = nn.Conv2d(c_com, c, 1)
+        self.att = nn.ModuleList([nn.Conv2d(c, c, 1) for _ in range(3)])
 
     def forward(self, x: torch.Tensor, sem: torch.Tensor, com: torch.Tensor) -> torch.Tensor:
         maps = (x, self.adapt_sem(sem), self.adapt_com(com))
@@ -54,7 +54,7 @@ class BEVUNet(nn.Module):
         prev = (u[4],) + tuple(w.up[:3])
         self.up = nn.ModuleList([Up(p + k, o) for p, k, o in zip(prev, skips, w.up)])
         self.dropout = nn.Dropout(cfg.dropout)
-        self.outc = Conv2d(w.up[3], K * Z, 1)
+        self.outc = nn.Conv2d(w.up[3], K * Z, 1)
 
     def forward(self, x: torch.Tensor, sem: list[torch.Tensor], com: list[torch.Tensor]) -> torch.Tensor:
         """x [B, Z + C, H=Y, W=X] -> logits [B, K, X, Y, Z]."""

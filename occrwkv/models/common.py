@@ -8,37 +8,31 @@ from ..ops.scatter import scatter_max, scatter_mean
 
 
 def _onednn_ok(x: torch.Tensor) -> bool:
-    return (x.device.type == "cpu" and x.dtype == torch.float32 and x.dim() in (4, 5)
+    return (x.device.type == "cpu" and x.dtype == torch.float32 and x.dim() == 5
             and torch.backends.mkldnn.is_available() and torch.backends.mkldnn.enabled)
 
 
-class _OneDNNConv:
-    """Mixin: zero-padded convs go straight to oneDNN on the CPU.
+class Conv3d(nn.Conv3d):
+    """nn.Conv3d whose k > 1 convs go straight to oneDNN on the CPU.
 
     Why: at batch 1 PyTorch's backend heuristic sends maps with few channels (N*C*D*H <= 20480)
-    and single-threaded 1x1 convs to its native kernels, 3 to 7x slower than oneDNN here (the
-    SCONet head's 8-channel Conv3d: 230 ms -> 35 ms). Same parameters and state_dict as
-    nn.Conv2d/3d; results equal up to float summation order; autograd is that of the op."""
+    to its native slow_conv3d, 4 to 7x slower than oneDNN (the SCONet head's 8-channel 3^3 conv
+    on 16x128x128: 230 ms -> 35 ms; Geo block_1: 9 -> 2 ms). 1x1x1 convs stay native (faster
+    there), as do all Conv2d (measured: no gain). Same parameters and state_dict as nn.Conv3d;
+    results equal up to float summation order; autograd is that of the op."""
 
     def _conv_forward(self, x, weight, bias):
-        if self.padding_mode == "zeros" and not isinstance(self.padding, str) and _onednn_ok(x):
+        if (self.padding_mode == "zeros" and not isinstance(self.padding, str)
+                and max(self.kernel_size) > 1 and _onednn_ok(x)):
             return torch.mkldnn_convolution(x, weight, bias, self.padding, self.stride, self.dilation, self.groups)
         return super()._conv_forward(x, weight, bias)
-
-
-class Conv2d(_OneDNNConv, nn.Conv2d):
-    pass
-
-
-class Conv3d(_OneDNNConv, nn.Conv3d):
-    pass
 
 
 def double_conv(cin: int, cout: int) -> nn.Sequential:
     """(Conv2d 3x3 + BN + LeakyReLU) x 2, the SSC-RS/OccRWKV U-Net unit (biases kept, as coded)."""
     return nn.Sequential(
-        Conv2d(cin, cout, 3, padding=1), nn.BatchNorm2d(cout), nn.LeakyReLU(inplace=True),
-        Conv2d(cout, cout, 3, padding=1), nn.BatchNorm2d(cout), nn.LeakyReLU(inplace=True),
+        nn.Conv2d(cin, cout, 3, padding=1), nn.BatchNorm2d(cout), nn.LeakyReLU(inplace=True),
+        nn.Conv2d(cout, cout, 3, padding=1), nn.BatchNorm2d(cout), nn.LeakyReLU(inplace=True),
     )
 
 

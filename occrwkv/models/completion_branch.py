@@ -10,7 +10,7 @@ import torch
 from torch import nn
 
 from ..config import ModelConfig
-from .common import Conv2d, Conv3d, ResBlock3d
+from .common import Conv3d, ResBlock3d
 from .rwkv_adapter import make_bev_rwkv
 
 
@@ -26,11 +26,11 @@ class CompletionBranch(nn.Module):
         self.block_2 = nn.Sequential(nn.MaxPool3d(2), ResBlock3d(c1, c2))
         self.block_3 = nn.Sequential(nn.MaxPool3d(2), ResBlock3d(c2, c3, dilation=2))
         f1, f2, f3 = c1 * Z // 2, c2 * Z // 4, c3 * Z // 8
-        self.bev_1 = nn.Sequential(Conv2d(f1, 2 * s1, 1), nn.ReLU(inplace=True),
-                                   Conv2d(2 * s1, s1, 1), nn.ReLU(inplace=True))
-        self.bev_2 = nn.Sequential(Conv2d(f2, s2, 1), nn.ReLU(inplace=True))
+        self.bev_1 = nn.Sequential(nn.Conv2d(f1, 2 * s1, 1), nn.ReLU(inplace=True),
+                                   nn.Conv2d(2 * s1, s1, 1), nn.ReLU(inplace=True))
+        self.bev_2 = nn.Sequential(nn.Conv2d(f2, s2, 1), nn.ReLU(inplace=True))
         # the authors use res3 as is (64 x 4 = 256 channels); other grids need an adapter
-        self.bev_3 = nn.Identity() if f3 == s3 else nn.Sequential(Conv2d(f3, s3, 1), nn.ReLU(inplace=True))
+        self.bev_3 = nn.Identity() if f3 == s3 else nn.Sequential(nn.Conv2d(f3, s3, 1), nn.ReLU(inplace=True))
         self.aux = nn.ModuleList([
             nn.Sequential(Conv3d(c, c, 1), nn.ReLU(inplace=True), Conv3d(c, 2, 1)) for c in w.com])
         self.rwkv = nn.ModuleList([make_bev_rwkv(c, cfg.use_ln0) for c in w.sem_out]) \

@@ -17,16 +17,16 @@ from torch import nn
 from ..config import ModelConfig
 from ..losses import class_weights
 from .base import SSCModel
-from .common import Conv2d, Conv3d
+from .common import Conv3d
 
 
 def _dw_sep(cin: int, cout: int) -> nn.Sequential:
-    return nn.Sequential(Conv2d(cin, cin, 3, padding=1, groups=cin, bias=False),
-                         Conv2d(cin, cout, 1, bias=False))
+    return nn.Sequential(nn.Conv2d(cin, cin, 3, padding=1, groups=cin, bias=False),
+                         nn.Conv2d(cin, cout, 1, bias=False))
 
 
 def _enc_block(cin: int, cout: int, separable: bool, pool: bool) -> nn.Sequential:
-    conv = _dw_sep if separable else (lambda i, o: Conv2d(i, o, 3, padding=1))
+    conv = _dw_sep if separable else (lambda i, o: nn.Conv2d(i, o, 3, padding=1))
     layers = [nn.MaxPool2d(2)] if pool else []
     layers += [conv(cin, cout), nn.ReLU(inplace=True), conv(cout, cout), nn.ReLU(inplace=True)]
     return nn.Sequential(*layers)
@@ -37,9 +37,9 @@ class CrissCrossAttention(nn.Module):
 
     def __init__(self, c: int):
         super().__init__()
-        self.q = Conv2d(c, max(1, c // 8), 1)
-        self.k = Conv2d(c, max(1, c // 8), 1)
-        self.v = Conv2d(c, c, 1)
+        self.q = nn.Conv2d(c, max(1, c // 8), 1)
+        self.k = nn.Conv2d(c, max(1, c // 8), 1)
+        self.v = nn.Conv2d(c, c, 1)
         self.gamma = nn.Parameter(torch.zeros(1))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -105,18 +105,18 @@ class _BEVNet(SSCModel):
         self.enc3 = _enc_block(f15, f2, s, True)
         self.enc4 = _enc_block(f2, f25, s, True)
         self.cca = CrissCrossAttention(f25) if self.attention else None
-        self.conv_out_1_8 = Conv2d(f25, f8, 3, padding=1)
+        self.conv_out_1_8 = nn.Conv2d(f25, f8, 3, padding=1)
         self.deconv_1_8__1_2 = nn.ConvTranspose2d(f8, f8, 4, stride=4)
         self.deconv_1_8__1_1 = nn.ConvTranspose2d(f8, f8, 8, stride=8)
         self.deconv1_8 = nn.ConvTranspose2d(f8, f8, 6, stride=2, padding=2)
-        self.conv1_4 = Conv2d(f2 + f8, f2, 3, padding=1)
-        self.conv_out_1_4 = Conv2d(f2, f4, 3, padding=1)
+        self.conv1_4 = nn.Conv2d(f2 + f8, f2, 3, padding=1)
+        self.conv_out_1_4 = nn.Conv2d(f2, f4, 3, padding=1)
         self.deconv_1_4__1_1 = nn.ConvTranspose2d(f4, f4, 4, stride=4)
         self.deconv1_4 = nn.ConvTranspose2d(f4, f4, 6, stride=2, padding=2)
-        self.conv1_2 = Conv2d(f15 + f4 + f8, f15, 3, padding=1)
-        self.conv_out_1_2 = Conv2d(f15, f2_, 3, padding=1)
+        self.conv1_2 = nn.Conv2d(f15 + f4 + f8, f15, 3, padding=1)
+        self.conv_out_1_2 = nn.Conv2d(f15, f2_, 3, padding=1)
         self.deconv1_2 = nn.ConvTranspose2d(f2_, f2_, 6, stride=2, padding=2)
-        self.conv1_1 = Conv2d(f8 + f4 + f2_ + f, f, 3, padding=1)
+        self.conv1_1 = nn.Conv2d(f8 + f4 + f2_ + f, f, 3, padding=1)
         if self.attention:
             self.att_1_4 = ChannelTokenAttention((X // 4) * (Y // 4), f8)
             self.att_1_2 = ChannelTokenAttention((X // 2) * (Y // 2), f4)
