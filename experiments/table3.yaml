@@ -1,9 +1,16 @@
 # The default benchmark (`make run` = `occnav bench`): the paper's Table III analog.
-# Sized for <= 15 min on a 2-core machine with --workers 2: 2 generated worlds per family
-# (consecutive seeds 100, 101) x 1 seed x 4 modules = 32 trials. Estimate from measured CPU
-# times (loaded machine, OMP_NUM_THREADS=1): none/oracle 10-35 CPU s per trial, network
-# inference ~0.37 CPU s per perception tick (2 per sim s) -> ~45 CPU s per network trial;
-# 16 x 45 + 16 x 20 = ~1040 CPU s / 2 workers = ~9 min. Worlds were not chosen to favour any module.
+# 2 generated worlds per family (consecutive seeds 100, 101; never chosen for any module's sake)
+# x 1 seed x 4 modules = 32 trials, sized for <= 15 min on a 2-core machine with --workers 2.
+# Sizing from CPU times measured with OMP_NUM_THREADS=1 on a machine loaded by two training
+# jobs (2026-12-13, after the map / controller fixes of issue 6):
+#   none + oracle, all 16 trials: ~370 CPU s (0.35-0.65 CPU s per sim s: a 10 Hz scan of
+#     9600 rays is 23-40 ms in pybullet, forest the dearest; sim times 20-92 s, forest longest);
+#   networks: + ~0.36 (OccRWKV) / ~0.45 (SCONet) CPU s per perception call (inference plus the
+#     full-resolution perception scan), 2 calls per sim s; with sim times like `none` (~410 sim s
+#     over the 8 worlds) ~500 and ~580 CPU s;
+#   total ~1450 CPU s / 2 workers = ~12 min. If trained networks make trials much longer (time
+#   outs), `perception_period_s: 1.0` cuts the network share in half (~9.5 min); AGRNav
+#   predicted every 0.55 s, hence 0.5 s here.
 name: table3
 worlds:
   families:

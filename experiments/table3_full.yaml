@@ -1,13 +1,14 @@
-# The full benchmark: 30 generated worlds per family (seeds 0..29) x 2 trial seeds x 4 modules
+# The full benchmark: 30 generated worlds per family (seeds 100..129;
+# the synthetic training data uses world seeds 0..63, validation 300000+ and test 600000+) x 2 trial seeds x 4 modules
 # = 960 trials. Same trial settings as table3.yaml. Parallel: --workers N, or --backend ray on a cluster;
 # resumable with --resume. occnav bench experiments/table3_full.yaml --out results/table3_full
 name: table3_full
 worlds:
   families:
-    wall-pillars: 30
-    urban: 30
-    forest: 30
-    corridor: 30
+    wall-pillars: [100, 101, 102, 103, 104, 105, 106, 107, 108, 109, 110, 111, 112, 113, 114, 115, 116, 117, 118, 119, 120, 121, 122, 123, 124, 125, 126, 127, 128, 129]
+    urban: [100, 101, 102, 103, 104, 105, 106, 107, 108, 109, 110, 111, 112, 113, 114, 115, 116, 117, 118, 119, 120, 121, 122, 123, 124, 125, 126, 127, 128, 129]
+    forest: [100, 101, 102, 103, 104, 105, 106, 107, 108, 109, 110, 111, 112, 113, 114, 115, 116, 117, 118, 119, 120, 121, 122, 123, 124, 125, 126, 127, 128, 129]
+    corridor: [100, 101, 102, 103, 104, 105, 106, 107, 108, 109, 110, 111, 112, 113, 114, 115, 116, 117, 118, 119, 120, 121, 122, 123, 124, 125, 126, 127, 128, 129]
 perception: [none, sconet, occrwkv, oracle]
 trials_per_world: 2
 seed: 0

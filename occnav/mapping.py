@@ -11,13 +11,14 @@ Observed layer (log-odds, per voxel, float32):
     k-th ray only (the offset rotates scan by scan, so k consecutive scans cover all rays;
     returns are always inserted): a k-fold cheaper update. A voxel is OCCUPIED when its log-odds > 0, FREE when it
     has been observed and is not occupied, UNKNOWN when no ray ever touched it.
-    Confirmed obstacles stay (`keep_confirmed`, default on): a voxel whose log-odds reached
-    `max_log_odds` (5 scans with a return in it) takes no more miss updates. The worlds are
-    static, and a 0.2 m voxel that a thin trunk or pole only partly fills is crossed by
-    grazing rays that return behind it; seen from afar those misses outnumber its few hits and
-    carved the voxel free again within 2 s. Measured on forest:100 without perception: the
-    route south past a trunk opened and closed as its edge voxels flickered, and the robot
-    shuttled between that route and the long way round for 90 s (timeout).
+    Returns stay (`keep_after_hits` k, default 1): a voxel that has held k returns in total
+    takes no more miss updates. The worlds are static and the default LiDAR is noise-free, so a
+    return is a surface; but a 0.2 m voxel that a trunk or pole only partly fills is also crossed
+    by grazing rays that return behind it, and seen from afar those misses outnumber its hits.
+    Pure log-odds carved such voxels free within a second or two; measured on forest:100
+    without perception, the route past a trunk opened and closed as its edge voxels flickered,
+    and the robot shuttled between that route and the long way round until the 120 s timeout.
+    Raise k for noisy scans (`lidar_noise_std_m`); 0 restores pure log-odds.
     Ground: returns below `ground_z_m` (world z) are the ground, not obstacles (flat ground at
     z = 0 is assumed, as by the planner): their voxel is observed but never occupied, so the
     planner map holds obstacles only.
@@ -75,7 +76,7 @@ class MapConfig:
     free_range_m: float | None = None  # carve free space only this far along each ray (None: all)
     carve_misses: bool = True        # rays without a return carve free space up to max range
     carve_stride: int = 1            # carve free space along every k-th ray, offset rotating per scan
-    keep_confirmed: bool = True      # voxels that reached max_log_odds take no more misses (static world)
+    keep_after_hits: int = 1         # a voxel with this many returns is never carved again (0: off)
     prediction_policy: str = "window"   # "window" (default), "replace" (AGRNav, global) or "accumulate"
     observed_wins: bool = True
     predicted_exclude_classes: tuple[int, ...] = GROUND_CLASSES
@@ -87,6 +88,8 @@ class MapConfig:
                               f"must be replace, window or accumulate, got {self.prediction_policy!r}")
         if self.input_mode not in ("scan", "accumulated"):
             raise ConfigError(None, "map.input_mode", f"must be scan or accumulated, got {self.input_mode!r}")
+        if self.keep_after_hits < 0 or self.keep_after_hits > 255:
+            raise ConfigError(None, "map.keep_after_hits", "must be in 0..255")
         if self.carve_stride < 1:
             raise ConfigError(None, "map.carve_stride", "must be >= 1")
         if self.voxel_m <= 0 or not 0 < self.step_fraction <= 1:
@@ -130,12 +133,18 @@ class VoxelMap:
         self.observed = np.zeros(self.dims, dtype=bool)
         self.ground = np.zeros(self.dims, dtype=bool)      # observed ground returns
         self.predicted = np.zeros(self.dims, dtype=bool)
-        self.confirmed = np.zeros(self.dims, dtype=bool)   # reached max_log_odds (keep_confirmed)
+        self.hit_count = np.zeros(self.dims, dtype=np.uint8)  # returns per voxel (saturating)
         self._box_lo = self.grid.origin
         self._box_hi = self.grid.origin + np.array(self.dims) * c.voxel_m
         self.n_scans = 0
 
     # ---- observed layer -------------------------------------------------------------
+    @property
+    def kept(self) -> np.ndarray:
+        """bool [X,Y,Z]: voxels that no miss can carve any more (`keep_after_hits`)."""
+        k = self.config.keep_after_hits
+        return self.hit_count >= k if k else np.zeros(self.dims, dtype=bool)
+
     @property
     def occupied(self) -> np.ndarray:
         return self.log_odds > 0
@@ -217,13 +226,13 @@ class VoxelMap:
         ground = np.zeros(n_vox, dtype=bool)
         ground[self._flat(hits_w[is_ground])] = True
         free &= ~hit
-        if c.keep_confirmed:
-            free &= ~self.confirmed.reshape(-1)
+        if c.keep_after_hits:
+            free &= self.hit_count.reshape(-1) < c.keep_after_hits
         lo = self.log_odds.reshape(-1)
         lo[free] = np.maximum(lo[free] + c.miss_log_odds, c.min_log_odds)
         lo[hit] = np.minimum(lo[hit] + c.hit_log_odds, c.max_log_odds)
-        if c.keep_confirmed:
-            self.confirmed.reshape(-1)[hit] |= lo[hit] >= c.max_log_odds - 1e-6
+        hc = self.hit_count.reshape(-1)
+        hc[hit] = np.minimum(hc[hit].astype(np.int16) + 1, 255).astype(np.uint8)
         obs = self.observed.reshape(-1)
         obs |= free | hit | ground
         self.ground.reshape(-1)[ground] = True

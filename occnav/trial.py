@@ -79,7 +79,9 @@ class TrialConfig:
     # its overshoot would cross space the planner never checked
     brake_turn_deg: float = 30.0
     escape_radius_m: float = 1.0         # start inside the inflated map: plan from the nearest valid point
-    prediction_clear_radius_m: float = 0.6
+    # >= robot radius + planning margin + one voxel (the inflation reach) + half a voxel diagonal:
+    # a cleared disc smaller than that still lets an inflated prediction cover the goal cell
+    prediction_clear_radius_m: float = 0.8
     latency_mode: bool = False
     robot: str | None = None             # robot YAML; None: occnav/configs/robot.yaml
     map: MapConfig = field(default_factory=MapConfig)

@@ -120,17 +120,17 @@ def evaluate_model(model, dataset: SSCDataset, device="cpu", threads: int = 2, f
     conf, times, labelled = SSCConfusion(), [], 0
     try:
         first = dataset.load(0)
-        model.predict(first["points"], first["occupancy"])  # warm-up
+        model.predict(first["points"], first["occupancy"], with_probs=False)  # warm-up
         for i in tqdm(range(len(dataset)), desc=f"eval {name}", disable=not progress):
             item = first if i == 0 else dataset.load(i)
             t0 = time.perf_counter()
-            labels, _ = model.predict(item["points"], item["occupancy"])
+            labels, _ = model.predict(item["points"], item["occupancy"], with_probs=False)
             if len(times) < fps_frames:
                 times.append(time.perf_counter() - t0)
             if item["has_label"]:
                 labelled += 1
                 conf.add(np.asarray(labels), item["label"])
-        mem = peak_memory_mb(lambda: model.predict(first["points"], first["occupancy"]), device)
+        mem = peak_memory_mb(lambda: model.predict(first["points"], first["occupancy"], with_probs=False), device)
         flops = count_flops(model, first["points"], first["occupancy"])
     finally:
         torch.set_num_threads(old_threads)

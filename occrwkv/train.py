@@ -134,7 +134,7 @@ def validate(model, dataset: SSCDataset, device="cpu", progress: bool = True) ->
         item = dataset.load(i)
         if not item["has_label"]:
             continue
-        labels, _ = model.predict(item["points"], item["occupancy"])
+        labels, _ = model.predict(item["points"], item["occupancy"], with_probs=False)
         conf.add(np.asarray(labels), item["label"])
     model.train(was_training)
     return conf.metrics()

@@ -63,7 +63,7 @@ def test_eval_agrees_with_score_of_written_predictions(setup, tmp_path):
     ds = SSCDataset(data, "val", TINY)
     for i, (seq, frame) in enumerate(ds.frames):
         item = ds.load(i)
-        labels, _ = model.predict(item["points"], item["occupancy"])
+        labels, _ = model.predict(item["points"], item["occupancy"], with_probs=False)
         io.write_voxel_labels(io.frame_path(tmp_path / "pred", seq, "predictions", frame, ".label"),
                               learning_to_raw(labels))
     assert main(["score", "--dataset", str(data), "--predictions", str(tmp_path / "pred"),

@@ -39,7 +39,8 @@ def test_ray_casting_marks_free_hit_and_unknown():
 
 
 def test_misses_free_clears_after_enough_evidence():
-    m = VoxelMap((-10, -10, 10, 10))
+    # pure log-odds (keep_after_hits=0); the default keeps voxels with returns, tested below
+    m = VoxelMap((-10, -10, 10, 10), MapConfig(keep_after_hits=0))
     m.update(_wall_scan())
     # the wall vanished: rays through it without a return (max range 8 m)
     dirs = np.tile([[1.0, 0.0, 0.0]], (5, 1))
@@ -48,7 +49,7 @@ def test_misses_free_clears_after_enough_evidence():
     g, _, _ = m.planner_grid()
     assert g[50, 50, 3] == FREE
     # log-odds: 0.85 - 3 * 0.4 < 0 -> free; after one miss it would still be occupied
-    m2 = VoxelMap((-10, -10, 10, 10))
+    m2 = VoxelMap((-10, -10, 10, 10), MapConfig(keep_after_hits=0))
     m2.update(_wall_scan())
     m2.update(_scan(np.zeros((0, 3)), pose_matrix(-5.0, 0.0, 0.6, 0.0), miss_dirs=dirs, max_range_m=8.0))
     assert m2.planner_grid()[0][50, 50, 3] == OCCUPIED
@@ -141,25 +142,22 @@ def test_map_dims_round_up_to_whole_voxels():
     assert isinstance(m.grid, GridSpec)
 
 
-def test_confirmed_obstacles_survive_grazing_rays_unless_disabled():
-    # forest:100 regression: a trunk's edge voxel seen from close (5 returns -> max log-odds),
-    # then crossed by rays that return behind it (a grazing view from afar); those misses used
-    # to carve it free, which opened and closed a route and made the robot shuttle until timeout
+def test_voxels_with_returns_survive_grazing_misses_unless_disabled():
+    # forest:100 regression: a trunk's edge voxel holds a return, then rays that return behind
+    # it cross it (a grazing view from afar); those misses used to carve it free, which opened
+    # and closed a route and made the robot without perception shuttle until the timeout
     pose = pose_matrix(-2.0, 0.05, 0.6, 0.0)
     close = _scan(np.array([[2.05, 0.0, 0.0]]), pose)                 # return at x = 0.05
-    past = _scan(np.array([[5.0, 0.0, 0.0]]), pose)                   # passes x = 0.05, returns at 3.0
+    past = _scan(np.array([[5.0, 0.0, 0.0]]), pose)                   # crosses x = 0.05, returns at 3.0
     ix = lambda x: int((x + 10) / 0.2)
-    for keep, expected in ((True, OCCUPIED), (False, FREE)):
-        m = VoxelMap((-10, -10, 10, 10), MapConfig(keep_confirmed=keep))
-        for _ in range(5):
+    for keep, hits, expected in ((1, 1, OCCUPIED), (0, 1, FREE), (3, 2, FREE), (3, 3, OCCUPIED)):
+        m = VoxelMap((-10, -10, 10, 10), MapConfig(keep_after_hits=keep))
+        for _ in range(hits):
             m.update(close)
         assert m.planner_grid()[0][ix(0.05), 50, 3] == OCCUPIED
         for _ in range(12):                                            # 12 x -0.4 < -3.5
             m.update(past)
-        assert m.planner_grid()[0][ix(0.05), 50, 3] == expected
-    # a single hit is not confirmed: misses still clear it (sensor noise, moving objects)
-    m = VoxelMap((-10, -10, 10, 10))
-    m.update(close)
-    for _ in range(3):
-        m.update(past)
-    assert m.planner_grid()[0][ix(0.05), 50, 3] == FREE
+        assert m.planner_grid()[0][ix(0.05), 50, 3] == expected, (keep, hits)
+        assert m.kept[ix(0.05), 50, 3] == (expected == OCCUPIED)
+    with pytest.raises(ConfigError):
+        MapConfig(keep_after_hits=-1)

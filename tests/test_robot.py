@@ -161,3 +161,20 @@ def test_the_shipped_body_is_the_configured_cylinder(scene):
     lo, hi = (np.array(v) for v in p.getAABB(robot.body_id, physicsClientId=robot.client_id))
     np.testing.assert_allclose((hi - lo)[:2], 0.6, atol=0.1)
     assert lo[2] == pytest.approx(0.0, abs=0.05) and hi[2] == pytest.approx(0.3, abs=0.05)
+
+
+def test_a_path_behind_the_robot_is_followed_by_turning_in_place_first():
+    # wall-pillars:101 regression: a replan that reverses the direction of travel; with forward
+    # speed ~ cos(heading error) the robot set off at 60-90 degrees of error and swept 0.2 m
+    # sideways off the path while still turning (into a pillar the planner had cleared)
+    c = Controller(load_robot_config(), dt_s=0.05)
+    c.reset(position=(0.0, 0.0, 0.0), yaw=0.0)
+    c.set_path(path([[0, 0, 0], [-4.0, 0, 0]], [0.0, 4.0], ["drive"]))
+    ys, yaws = [], []
+    for _ in range(160):
+        s = c.step()
+        ys.append(s.position[1])
+        yaws.append(s.yaw)
+    assert abs(abs(yaws[-1]) - math.pi) < 0.05          # it did turn around
+    assert np.max(np.abs(ys)) < 0.1                      # old controller: ~0.2 m
+    assert abs(c.state.position[0] + 4.0) < 0.1

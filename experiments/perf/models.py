@@ -23,6 +23,7 @@ import statistics
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -102,8 +103,12 @@ def measure(name: str, config: str, threads: int, runs: int, train_runs: int, se
     res["labels_latency_s"] = statistics.median(times)
     res["labels_fps"] = 1.0 / res["labels_latency_s"]
     batch = model.make_batch(pts, occ)
-    with torch.no_grad(), FlopCounterMode(display=False) as fc:
-        model(batch)
+    # oneDNN off while counting: FlopCounterMode has no formula for aten::mkldnn_convolution,
+    # which the models' Conv3d calls directly on the CPU (occrwkv.models.common.Conv3d)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # torch's oneDNN-TF32 notice on toggling the flag
+        with torch.no_grad(), torch.backends.mkldnn.flags(enabled=False), FlopCounterMode(display=False) as fc:
+            model(batch)
     res["gflops"] = fc.get_total_flops() / 1e9
     # training step at batch 1 with synthetic labels
     X, Y, Z = cfg.sizes

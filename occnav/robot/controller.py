@@ -7,7 +7,8 @@ per mode from `EnergyModel`.
 
 Motion per mode (world frame, positions are the bottom centre of the body):
 - drive: unicycle. z is pinned to 0; the heading turns toward the commanded velocity within
-  `drive_yaw_rate_rps`; the forward speed follows |v_cmd| cos(heading error) (no sideways
+  `drive_yaw_rate_rps`; the forward speed follows |v_cmd| times an alignment factor that is 1
+  on heading and 0 from 45 degrees of heading error on (turn in place first; no sideways
   motion) within `drive_speed_mps` and `drive_accel_mps2`.
 - takeoff / fly / land: holonomic in 3D; horizontal speed within `fly_speed_mps`, vertical
   within `climb_rate_mps`, the change of the velocity vector within `fly_accel_mps2`; the
@@ -31,6 +32,11 @@ from occnav.robot.energy import MODES, EnergyModel
 AIRBORNE = ("takeoff", "fly", "land")
 FEEDBACK_GAIN = 2.0  # 1/s
 REVERSE_BELOW_MPS = 0.3
+# forward speed scales with (cos e - cos A) / (1 - cos A) for a heading error e, zero beyond A:
+# with the plain cos e a robot turning toward a path that reverses drove off at 60-90 degrees
+# of error and swept sideways through space the planner never checked (wall-pillars:101: a
+# pillar hit while turning back after a braking stop)
+DRIVE_ALIGN_RAD = np.deg2rad(45.0)
 POSITION_TOL_M = 0.005
 
 
@@ -237,7 +243,8 @@ class Controller:
                 target += np.pi
             turn = _wrap(target - yaw)
             yaw = _wrap(yaw + float(np.clip(turn, -cfg.drive_yaw_rate_rps * dt, cfg.drive_yaw_rate_rps * dt)))
-            speed_cmd *= sign * max(np.cos(_wrap(target - yaw)), 0.0)
+            cos_a = np.cos(DRIVE_ALIGN_RAD)
+            speed_cmd *= sign * max((np.cos(_wrap(target - yaw)) - cos_a) / (1.0 - cos_a), 0.0)
         speed_cmd = float(np.clip(speed_cmd, -cfg.drive_speed_mps, cfg.drive_speed_mps))
         cur = float(s.velocity[0] * np.cos(s.yaw) + s.velocity[1] * np.sin(s.yaw))  # signed forward speed
         speed = cur + float(np.clip(speed_cmd - cur, -cfg.drive_accel_mps2 * dt, cfg.drive_accel_mps2 * dt))
