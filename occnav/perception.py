@@ -80,10 +80,13 @@ class OraclePerception(PerceptionModule):
 class NetworkPerception(PerceptionModule):
     """A trained `occrwkv` model (OccRWKV or SCONet); loaded once, run on the CPU."""
 
-    def __init__(self, name: str, checkpoint: str | Path | None = None):
+    def __init__(self, name: str, checkpoint: str | Path | None = None, with_probs: bool = False):
         import occrwkv
 
         self.name = name
+        # The map only takes labels; the 20-class softmax over every voxel costs ~20-30 % of a
+        # nav frame, so trials skip it unless a caller asks for probabilities.
+        self.with_probs = with_probs
         path = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS[name]
         if not path.is_file():
             raise ConfigError(str(path), "checkpoint", f"no checkpoint for perception '{name}' (train one or pass --checkpoint)")
@@ -101,7 +104,7 @@ class NetworkPerception(PerceptionModule):
         import torch
 
         with torch.no_grad():
-            labels, probs = self.model.predict(points_grid, local_occupancy)
+            labels, probs = self.model.predict(points_grid, local_occupancy, with_probs=self.with_probs)
         return Completion(labels=np.asarray(labels, dtype=np.uint8), probs=probs)
 
 
