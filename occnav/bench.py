@@ -66,7 +66,12 @@ def _world_ids(spec, file: str) -> list[str]:
     for k in spec:
         if k not in ("files", "families"):
             raise ConfigError(file, f"worlds.{k}", "unknown field (files, families)")
-    ids = [str(f) for f in spec.get("files") or []]
+    files = spec.get("files") or []
+    if isinstance(files, str):  # a lone file, not its characters
+        files = [files]
+    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+        raise ConfigError(file, "worlds.files", "must be a list of world file paths")
+    ids = [str(f) for f in files]
     fams = spec.get("families") or {}
     if not isinstance(fams, dict):
         raise ConfigError(file, "worlds.families", "must map a family to a list of seeds")
@@ -100,9 +105,23 @@ def load_experiment(path: str | Path | None = None) -> Experiment:
     perc = data.get("perception", list(Experiment.perception))
     if isinstance(perc, str):
         perc = [p.strip() for p in perc.split(",")]
+    if not isinstance(perc, list) or not perc or not all(isinstance(p, str) and p for p in perc):
+        raise ConfigError(file, "perception", "must be a list of perception module names")
     n = data.get("trials_per_world", 1)
-    if not isinstance(n, int) or n < 1:
+    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
         raise ConfigError(file, "trials_per_world", "must be a positive integer")
+    seed = data.get("seed", 0)
+    if not isinstance(seed, int) or isinstance(seed, bool):
+        raise ConfigError(file, "seed", f"must be an integer, got {seed!r}")
+    ckpts = data.get("checkpoints") or {}
+    if not isinstance(ckpts, dict):
+        raise ConfigError(file, "checkpoints", "must map a perception module to a checkpoint path")
+    for k, v in ckpts.items():
+        if not isinstance(v, str):
+            raise ConfigError(file, f"checkpoints.{k}", f"must be a checkpoint path, got {v!r}")
+    trial = data.get("trial")
+    if trial is not None and not isinstance(trial, dict):
+        raise ConfigError(file, "trial", "must be a mapping of TrialConfig fields")
     # relative world files are relative to the project root (where experiments/ lives)
     root = path.resolve().parent.parent
     worlds = []
@@ -111,9 +130,9 @@ def load_experiment(path: str | Path | None = None) -> Experiment:
             w = str(root / w)
         worlds.append(w)
     return Experiment(name=str(data.get("name", path.stem)), worlds=tuple(worlds), perception=tuple(perc),
-                      checkpoints=tuple(sorted((str(k), str(v)) for k, v in (data.get("checkpoints") or {}).items())),
-                      trials_per_world=n, seed=int(data.get("seed", 0)),
-                      trial=TrialConfig.from_dict(data.get("trial"), file))
+                      checkpoints=tuple(sorted((str(k), str(v)) for k, v in ckpts.items())),
+                      trials_per_world=n, seed=seed,
+                      trial=TrialConfig.from_dict(trial, file))
 
 
 # ---- tasks and rows -----------------------------------------------------------------
@@ -197,6 +216,15 @@ def check_perception(exp: Experiment) -> None:
             raise ConfigError(None, "perception", f"unknown module '{name}' (one of {', '.join(BUILTIN)} or 'pkg.mod:Class')")
 
 
+def check_worlds(exp: Experiment) -> None:
+    """Fail fast, in the main process, on a missing or invalid world (one ConfigError line),
+    instead of one error row per trial; each distinct world is resolved once."""
+    from occnav.trial import resolve_world
+
+    for world in dict.fromkeys(exp.worlds):
+        resolve_world(world)
+
+
 class RowWriter:
     """Append-only JSONL: one whole line per row, flushed and fsynced."""
 
@@ -247,6 +275,7 @@ def run_bench(exp: Experiment, out: str | Path = "results/table3", workers: int 
               backend: str = "pool", resume: bool = False, report: bool = True, progress: bool = True) -> list[dict]:
     """Run the sweep; returns the rows produced in this call. Builds the report at the end."""
     check_perception(exp)
+    check_worlds(exp)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     jsonl = out / "trials.jsonl"

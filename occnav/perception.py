@@ -90,10 +90,16 @@ class NetworkPerception(PerceptionModule):
         path = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS[name]
         if not path.is_file():
             raise ConfigError(str(path), "checkpoint", f"no checkpoint for perception '{name}' (train one or pass --checkpoint)")
+        from occrwkv.checkpoint import CheckpointError
+
+        # a builtin name must load its own architecture, never another model's weights silently
+        expect = name if name in ("occrwkv", "sconet") else None
         try:
-            self.model = occrwkv.load_checkpoint(str(path))
+            self.model = occrwkv.load_checkpoint(str(path), expect_model=expect)
         except ConfigError:
             raise
+        except CheckpointError as err:
+            raise ConfigError(str(path), "checkpoint", f"perception '{name}': {err.message}") from None
         except Exception as err:  # a corrupt or foreign file: one line, not a traceback
             raise ConfigError(str(path), "checkpoint", f"cannot load: {err}") from None
         if hasattr(self.model, "eval"):

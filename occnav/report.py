@@ -100,7 +100,13 @@ def add_spl_energy(rows: list[dict]) -> None:
     oracle = {_pair_key(r): r for r in rows if r.get("perception") == "oracle" and r.get("success")}
     for r in rows:
         o = oracle.get(_pair_key(r))
-        if o is None or r.get("energy_j") is None:
+        if o is None:
+            r["spl_energy"] = None
+            continue
+        if not r.get("success"):  # a failed or errored trial (energy None) scores 0, not "missing"
+            r["spl_energy"] = 0.0
+            continue
+        if r.get("energy_j") is None:
             r["spl_energy"] = None
             continue
         e, eo = float(r["energy_j"]), float(o["energy_j"])

@@ -28,6 +28,7 @@ touching at voxel resolution. It is voxel-accurate (+-0.1 m at 0.2 m voxels), ne
 from __future__ import annotations
 
 import math
+import numbers
 import time
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
@@ -88,6 +89,7 @@ class TrialConfig:
     trajectory_dt_s: float = 0.5         # decimation of the trajectory kept in the row
 
     def __post_init__(self):
+        self._check_types()
         positive = ("lidar_rate_hz", "perception_period_s", "replan_period_s", "control_dt_s", "goal_tolerance_m",
                     "time_limit_s", "planner_time_budget_s", "retry_s", "trajectory_dt_s", "flight_ceiling_m")
         for name in positive:
@@ -97,6 +99,44 @@ class TrialConfig:
             raise ConfigError(None, "trial.max_planning_failures", "must be >= 1")
         if self.unknown_policy not in ("optimistic", "pessimistic"):
             raise ConfigError(None, "trial.unknown_policy", "must be optimistic or pessimistic")
+        if self.planner is not None:
+            from planners.search import PLANNERS  # lazy: only a named planner needs OMPL loaded
+
+            if self.planner not in PLANNERS:
+                raise ConfigError(None, "trial.planner",
+                                  f"unknown planner {self.planner!r} (one of: {', '.join(PLANNERS)})")
+
+    def _check_types(self) -> None:
+        """Wrong YAML types fail here, naming the field, not later inside a trial."""
+        def is_real(v):
+            return isinstance(v, numbers.Real) and not isinstance(v, bool)
+
+        def is_int(v):
+            return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+
+        for f in fields(self):
+            v = getattr(self, f.name)
+            default = f.default
+            if f.name == "map":
+                ok, want = isinstance(v, MapConfig), "a mapping of map fields"
+            elif f.name in ("lidar_h_res", "planner_iterations"):
+                ok, want = v is None or is_int(v), "an integer or null"
+            elif f.name in ("lidar_range_m",):
+                ok, want = v is None or is_real(v), "a number or null"
+            elif f.name in ("planner", "robot"):
+                ok, want = v is None or isinstance(v, str), "a string or null"
+            elif isinstance(default, bool):
+                ok, want = isinstance(v, bool), "true or false"
+            elif isinstance(default, int):
+                ok, want = is_int(v), "an integer"
+            elif isinstance(default, float):
+                ok, want = is_real(v), "a number"
+            elif isinstance(default, str):
+                ok, want = isinstance(v, str), "a string"
+            else:
+                continue
+            if not ok:
+                raise ConfigError(None, f"trial.{f.name}", f"expected {want}, got {v!r}")
 
     @classmethod
     def from_dict(cls, data: dict | None, file: str | None = None) -> "TrialConfig":

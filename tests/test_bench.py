@@ -94,3 +94,46 @@ def test_ray_backend_gives_the_pool_rows(world, tmp_path):
                                 key=lambda r: r["key"])
     assert len(pool) == 2 and all(r["success"] for r in pool)
     assert strip(pool) == strip(ray_rows)
+
+
+@pytest.mark.parametrize("body,field", [
+    ("worlds: [a.yaml]\ntrial: [1, 2]\n", "trial"),
+    ("worlds: [a.yaml]\nperception: 5\n", "perception"),
+    ("worlds: [a.yaml]\nseed: x\n", "seed"),
+    ("worlds: [a.yaml]\ncheckpoints: [a]\n", "checkpoints"),
+    ("worlds: {files: [1, 2]}\n", "worlds.files"),
+    ("worlds: [a.yaml]\ntrial: {map: 5}\n", "trial.map"),
+    ("worlds: [a.yaml]\ntrial: {planner_iterations: abc}\n", "trial.planner_iterations"),
+    ("worlds: [a.yaml]\ntrial: {planner: nope}\n", "trial.planner"),
+])
+def test_experiment_wrong_types_name_their_field(tmp_path, body, field):
+    f = tmp_path / "e.yaml"
+    f.write_text(body)
+    with pytest.raises(ConfigError) as info:
+        load_experiment(f)
+    assert info.value.file == str(f) and info.value.field == field and "\n" not in str(info.value)
+
+
+def test_a_lone_world_file_string_is_one_world(tmp_path):
+    f = tmp_path / "e.yaml"
+    f.write_text("worlds: {files: a.yaml}\n")
+    assert load_experiment(f).worlds == ("a.yaml",)
+
+
+def test_bench_cli_missing_world_fails_fast_and_error_rows_exit_1(world, tmp_path, capsys):
+    from occnav.cli import main
+
+    f = tmp_path / "e.yaml"
+    f.write_text(f"name: e\nworlds: [{world}]\nperception: ['{__name__}:Exploding']\n"
+                 "trial: {lidar_h_res: 120, lidar_rate_hz: 5.0, time_limit_s: 30.0, planner_iterations: 200}\n")
+    missing = tmp_path / "missing.yaml"
+    assert main(["bench", str(f), "--worlds", str(missing), "--out", str(tmp_path / "m"), "--workers", "0",
+                 "--no-plots", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and str(missing) in err and "cannot read" in err
+    assert not (tmp_path / "m" / "trials.jsonl").exists() or not (tmp_path / "m" / "trials.jsonl").read_text()
+    # a module that raises: the table is still written, the exit status says 1 of 1 failed
+    assert main(["bench", str(f), "--out", str(tmp_path / "x"), "--workers", "0", "--no-plots",
+                 "--no-progress"]) == 1
+    out, err = capsys.readouterr()
+    assert "1 of 1 trials ended in an error" in err and (tmp_path / "x" / "table.md").exists()

@@ -80,3 +80,38 @@ def test_eval_missing_checkpoint_is_one_line(setup, capsys):
     _, data, _ = setup
     assert main(["eval", "--checkpoint", "/nonexistent/x.pt", "--data", str(data)]) == 2
     assert capsys.readouterr().err.strip().endswith("checkpoint of occrwkv not found")
+
+
+def test_wrong_model_checkpoint_is_a_config_error(setup, capsys):
+    from occnav.errors import ConfigError
+    from occnav.perception import NetworkPerception
+
+    _, data, ckpts = setup
+    # perception: a SCONet checkpoint handed to the occrwkv module
+    with pytest.raises(ConfigError) as info:
+        NetworkPerception("occrwkv", ckpts["sconet"])
+    msg = str(info.value)
+    assert "holds model 'sconet', expected 'occrwkv'" in msg and str(ckpts["sconet"]) in msg and "\n" not in msg
+    # eval: the main model and an --also row
+    assert main(["eval", "--model", "occrwkv", "--checkpoint", str(ckpts["sconet"]), "--data", str(data)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "holds model 'sconet', expected 'occrwkv'" in err
+    assert main(["eval", "--model", "occrwkv", "--checkpoint", str(ckpts["occrwkv"]), "--data", str(data),
+                 "--also", f"sconet:{ckpts['occrwkv']}", "--fps-frames", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "holds model 'occrwkv', expected 'sconet'" in err
+
+
+@pytest.mark.parametrize("flags,words", [
+    (["--fps-frames", "0"], "--fps-frames: must be at least 1"),
+    (["--threads", "0"], "--threads: must be at least 1"),
+    (["--device", "cuda"], "CUDA is not available"),
+    (["--device", "gpu7"], "not a torch device"),
+])
+def test_eval_bad_options_are_one_line(setup, capsys, flags, words):
+    if flags == ["--device", "cuda"] and torch.cuda.is_available():
+        pytest.skip("this machine has CUDA")
+    _, data, ckpts = setup
+    assert main(["eval", "--checkpoint", str(ckpts["occrwkv"]), "--data", str(data), *flags]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and words in err and "Traceback" not in err

@@ -60,6 +60,17 @@ def test_summary_numbers(bench_dir):
     assert s["none"]["time_ratio"] == pytest.approx(1.0)
 
 
+def test_error_row_counts_zero_in_spl_energy():
+    rows = [_row("a.yaml", 0, "oracle", True, 6.0, 60.0), _row("a.yaml", 1, "oracle", True, 6.0, 60.0),
+            _row("a.yaml", 0, "occrwkv", True, 8.0, 80.0),
+            dict(_row("a.yaml", 1, "occrwkv", False, None, None), status="error", error="RuntimeError: x"),
+            _row("b.yaml", 0, "occrwkv", True, 8.0, 80.0)]  # no oracle row for b.yaml: no SPL-E
+    s = {r["perception"]: r for r in summarize(rows)}
+    assert [r["spl_energy"] for r in rows[2:]] == [pytest.approx(0.75), 0.0, None]
+    assert s["occrwkv"]["spl_energy_mean"] == pytest.approx((0.75 + 0.0) / 2)
+    assert s["occrwkv"]["n_errors"] == 1
+
+
 def test_paired_bootstrap_interval_is_seeded_and_covers():
     a, b = [1.0, 2.0, 3.0, 5.0], [2.0, 2.0, 4.0, 4.0]
     r1, r2 = paired_ratio(a, b), paired_ratio(a, b)

@@ -88,6 +88,20 @@ def test_bad_config_and_module_are_one_line_errors(worlds, tmp_path, capsys):
     assert rc == 2 and "missing.pt: checkpoint: no checkpoint" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("data,field", [
+    ({"map": 5}, "trial.map"), ({"planner_iterations": "abc"}, "trial.planner_iterations"),
+    ({"planner": "nope"}, "trial.planner"), ({"time_limit_s": "long"}, "trial.time_limit_s"),
+    ({"latency_mode": "yes"}, "trial.latency_mode"), ({"lidar_threads": 1.5}, "trial.lidar_threads"),
+])
+def test_trial_config_wrong_types_name_their_field(data, field):
+    with pytest.raises(ConfigError) as info:
+        TrialConfig.from_dict(data, "x.yaml")
+    assert info.value.field == field and str(info.value).startswith(f"x.yaml: {field}: ")
+    # the well-typed neighbours are accepted: YAML integers for float fields, a known planner
+    cfg = TrialConfig.from_dict({"time_limit_s": 30, "planner": "rrtstar", "planner_iterations": 200})
+    assert cfg.time_limit_s == 30 and cfg.planner == "rrtstar"
+
+
 def test_network_module_from_a_checkpoint_runs_in_a_trial(worlds, tmp_path):
     import occrwkv
     from occnav.perception import make_module

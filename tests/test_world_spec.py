@@ -63,6 +63,7 @@ BAD = [
     (mutate(["goal"], [3.1, 2.1]), "goal", "inside objects[1]"),
     (mutate(["objects", 2], "sphere"), "objects[2]", "expected a mapping"),
     (mutate(["name"], ""), "name", "non-empty"),
+    (mutate(["objects", 3, "center"], [10 ** 400, 0, 0.75]), "objects[3].center", "expected numbers"),
 ]
 
 
@@ -107,6 +108,15 @@ def test_malformed_yaml_is_one_line(tmp_path):
     with pytest.raises(ConfigError) as info:
         load_world(f)
     assert "malformed YAML" in str(info.value) and str(f) in str(info.value) and "\n" not in str(info.value)
+
+
+def test_non_utf8_world_file_is_one_line(tmp_path):
+    f = tmp_path / "latin1.yaml"
+    f.write_bytes("name: caf\xe9\n".encode("latin-1"))
+    with pytest.raises(ConfigError) as info:
+        load_world(f)
+    assert info.value.field is None and "not a UTF-8 text file" in info.value.message
+    assert str(f) in str(info.value) and "\n" not in str(info.value)
 
 
 def test_cli_check_prints_one_line_per_bad_file_and_exits_2(tmp_path, capsys):

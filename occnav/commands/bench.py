@@ -49,10 +49,17 @@ def run(args) -> int:
             ck[name] = path
         changes["checkpoints"] = tuple(sorted(ck.items()))
     exp = dataclasses.replace(exp, **changes)
-    run_bench(exp, args.out, workers=args.workers, backend=args.backend, resume=args.resume,
-              report=False, progress=not args.no_progress)
+    import sys
+
+    rows = run_bench(exp, args.out, workers=args.workers, backend=args.backend, resume=args.resume,
+                     report=False, progress=not args.no_progress)
     from occnav.report import build_report
 
     print(build_report(args.out, plots=not args.no_plots))
     print(f"rows: {args.out}/trials.jsonl; tables and plots: {args.out}/")
+    errors = sum(1 for r in rows if r.get("status") == "error")
+    if errors:
+        print(f"occnav bench: {errors} of {len(rows)} trials ended in an error (see the 'error' field "
+              f"of their rows in {args.out}/trials.jsonl)", file=sys.stderr)
+        return 1
     return 0

@@ -20,6 +20,18 @@ def _shipped(name: str) -> Path:
     return Path(occrwkv.__file__).parent / "weights" / f"{name}_nav.pt"
 
 
+def check_device(device: str) -> None:
+    """A torch device this machine has: one ConfigError line instead of a CUDA traceback."""
+    import torch
+
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, ValueError) as err:
+        raise ConfigError(None, "--device", f"not a torch device: {device!r} ({err})") from None
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(None, "--device", f"{device!r} requested but CUDA is not available (use cpu)")
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("eval", help="evaluate SSC models on a dataset split (Table II columns)")
     p.add_argument("--model", default="occrwkv", help="name of the main model (a row label)")
@@ -45,17 +57,24 @@ def run(args) -> int:
     from occrwkv.evaluate import evaluate_model, no_completion_metrics
     from occrwkv.metrics import format_table
 
+    if args.fps_frames < 1:
+        raise ConfigError(None, "--fps-frames", f"must be at least 1, got {args.fps_frames}")
+    if args.threads < 1:
+        raise ConfigError(None, "--threads", f"must be at least 1, got {args.threads}")
+    check_device(args.device)
     jobs = [(args.model, args.checkpoint or _shipped(args.model))]
     for spec in args.also:
         name, _, ckpt = spec.partition(":")
         jobs.append((name, Path(ckpt) if ckpt else _shipped(name)))
+    known = occrwkv.available_models()
     rows: dict[str, dict] = {}
     grid = None
     try:
         for name, ckpt in jobs:
             if not Path(ckpt).is_file():
                 raise ConfigError(str(ckpt), None, f"checkpoint of {name} not found")
-            model = occrwkv.load_checkpoint(ckpt).to(args.device)
+            # a row labelled with a model name must hold that model (a free-form label checks nothing)
+            model = occrwkv.load_checkpoint(ckpt, expect_model=name if name in known else None).to(args.device)
             grid = getattr(model, "cfg", None) or model.config
             ds = SSCDataset(args.data, args.split, grid, max_frames=args.max_frames)
             rows[name] = evaluate_model(model, ds, args.device, threads=args.threads,

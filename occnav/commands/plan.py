@@ -9,10 +9,21 @@ from pathlib import Path
 import numpy as np
 
 
+def planner_name(name: str) -> str:
+    """argparse type: a name from planners.search.PLANNERS (checked lazily, so that building
+    the CLI parser does not load OMPL for every command)."""
+    from planners.search import PLANNERS
+
+    if name not in PLANNERS:
+        raise argparse.ArgumentTypeError(f"unknown planner {name!r} (choose from {', '.join(PLANNERS)})")
+    return name
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("plan", help="plan on a world's ground-truth map and write the result")
-    p.add_argument("world", metavar="WORLD", help="world YAML file")
-    p.add_argument("--planner", default=None, help="OMPL planner (default: the measured default)")
+    p.add_argument("world", metavar="WORLD", help="world YAML file or FAMILY:SEED (generated)")
+    p.add_argument("--planner", default=None, type=planner_name,
+                   help="OMPL planner (default: the measured default; see planners.search.PLANNERS)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", metavar="FILE.json", help="write the result as JSON")
     p.add_argument("--plot", metavar="PNG", help="write a top view with driven and flown segments")
@@ -78,10 +89,10 @@ def plot_result(spec, grid: np.ndarray, origin, voxel_m: float, result, out: str
 
 def run(args: argparse.Namespace) -> int:
     from occnav.robot.config import load_robot_config
-    from occnav.world.spec import load_world
+    from occnav.trial import resolve_world
     from planners import PlanRequest, plan
 
-    spec = load_world(args.world)
+    spec = resolve_world(args.world)
     robot = load_robot_config()
     grid, origin = world_obstacles(spec)
     req = PlanRequest(grid=grid, origin=origin, voxel_m=0.2, start=(*spec.start, 0.0), goal=(*spec.goal, 0.0),

@@ -44,6 +44,9 @@ def run(args) -> int:
     for name in ("epochs", "batch_size", "val_every"):
         if getattr(args, name) < 1:
             raise ConfigError(None, "--" + name.replace("_", "-"), "must be >= 1")
+    from occnav.commands.eval import check_device
+
+    check_device(args.device)
     try:
         result = train(args.model, args.config, args.data, args.out, epochs=args.epochs,
                        batch_size=args.batch_size, lr=args.lr, lr_decay=args.lr_decay, seed=args.seed,

@@ -16,7 +16,7 @@ def register(subparsers) -> None:
     c.set_defaults(func=_check)
 
     r = sub.add_parser("render", help="draw a top view PNG")
-    r.add_argument("file", metavar="FILE")
+    r.add_argument("file", metavar="FILE", help="world YAML file or FAMILY:SEED (generated)")
     r.add_argument("--out", required=True, metavar="PNG")
     r.set_defaults(func=_render)
 
@@ -46,10 +46,10 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
+    from occnav.trial import resolve_world
     from occnav.world.render import render_world
-    from occnav.world.spec import load_world
 
-    out = render_world(load_world(args.file), args.out)
+    out = render_world(resolve_world(args.file), args.out)
     print(out)
     return 0
 

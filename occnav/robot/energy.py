@@ -12,8 +12,9 @@ and it keeps hover the cheapest flight state, which a planner should not exploit
 Take-off and landing add fixed overheads (`takeoff_overhead_s`, `landing_overhead_s` of rotor
 power P_ind) on top of the flight power of their own motion.
 
-With the defaults (2 kg): P_drive(1 m/s) ~ 19.4 W, P_hover ~ 257 W: flying costs ~13x more
-per second; propulsion alone ~200x, matching reported platforms (reference notes section 4).
+With the defaults (2 kg): P_drive(1 m/s) ~ 19.4 W, P_hover = P_e + P_ind ~ 18 + 257 = 275 W:
+flying costs ~14x more per second; propulsion alone (P_ind 257 W vs 1.4 W of traction) ~180x,
+matching reported platforms (reference notes section 4).
 """
 from __future__ import annotations
 

@@ -190,7 +190,12 @@ def blocking_object(spec: WorldSpec, xy, margin_m: float = 0.0) -> int | None:
 # ---------------------------------------------------------------- parsing and validation
 
 def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    if not isinstance(v, (int, float)) or isinstance(v, bool):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an integer too large for a float
+        return False
 
 
 def _vector(file, fld: str, v: Any, n: int) -> tuple[float, ...]:
@@ -301,9 +306,11 @@ def parse_world(data: Any, file: str | Path | None = None) -> WorldSpec:
 def load_world(path: str | Path) -> WorldSpec:
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as err:
         raise ConfigError(str(path), None, f"cannot read: {err.strerror or err}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(str(path), None, "not a UTF-8 text file") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as err:
