@@ -66,8 +66,10 @@ def count_parameters(model: torch.nn.Module) -> int:
 def count_flops(model, points, occupancy) -> int | None:
     from torch.utils.flop_counter import FlopCounterMode
 
-    with torch.no_grad(), FlopCounterMode(display=False) as counter:
-        model.predict(points, occupancy)
+    # oneDNN off while counting: FlopCounterMode has no formula for aten::mkldnn_convolution,
+    # which the models' Conv3d calls directly on the CPU, so those convolutions would count 0.
+    with torch.no_grad(), torch.backends.mkldnn.flags(enabled=False), FlopCounterMode(display=False) as counter:
+        model.predict(points, occupancy, with_probs=False)
     return int(counter.get_total_flops())
 
 
