@@ -183,21 +183,14 @@ class _MotionValidator(ob.MotionValidator):
         return self._seg(s1[0], s1[1], s1[2], s2[0], s2[1], s2[2])
 
 
+_OMPL_PLANNERS = {"rrtstar": "RRTstar", "informedrrtstar": "InformedRRTstar", "bitstar": "BITstar",
+                  "prmstar": "PRMstar", "rrtconnect": "RRTConnect", "aorrtc": "AORRTC"}
+
+
 def _make_planner(name: str, si, cfg: SearchConfig):
-    if name == "rrtstar":
-        p = og.RRTstar(si)
-    elif name == "informedrrtstar":
-        p = og.InformedRRTstar(si)
-    elif name == "bitstar":
-        p = og.BITstar(si)
-    elif name == "prmstar":
-        p = og.PRMstar(si)
-    elif name == "rrtconnect":
-        p = og.RRTConnect(si)
-    elif name == "aorrtc":
-        p = og.AORRTC(si)
-    else:
+    if name not in _OMPL_PLANNERS:
         raise ValueError(f"unknown planner {name!r}; choose from {', '.join(PLANNERS)}")
+    p = getattr(og, _OMPL_PLANNERS[name])(si)
     if hasattr(p, "setRange"):
         p.setRange(cfg.range_m)
     if hasattr(p, "setRewireFactor"):
