@@ -33,6 +33,9 @@ class ModelConfigError(ValueError):
         super().__init__(f"{where}: {message}" if where else message)
 
 
+CLASS_WEIGHTINGS = ("log", "inv_sqrt")
+
+
 def _round8(c: float) -> int:
     return max(8, int(round(c / 8.0)) * 8)
 
@@ -71,10 +74,13 @@ class ModelConfig:
     widths: Widths = field(default_factory=Widths)
     width_factor: float = 1.0
     # Voxel counts per class 0..19 (completion) and point counts per class 1..19 (semantics);
-    # loss weights are 1 / ln(count). None: uniform weights (compute them with
+    # loss weights from them per `class_weighting`. None: uniform weights (compute them with
     # occrwkv.losses.class_frequencies from the training data and store them here).
     sc_class_freq: tuple[float, ...] | None = None
     ss_class_freq: tuple[float, ...] | None = None
+    # "log": 1 / ln(count), the authors' (near-uniform: ~2x between the commonest and the
+    # rarest class); "inv_sqrt": sqrt(max count / count), capped at 25 (see losses.class_weights)
+    class_weighting: str = "log"
     use_sem_rwkv: bool = True
     use_geo_rwkv: bool = True
     use_bev_rwkv: bool = True
@@ -111,6 +117,8 @@ class ModelConfig:
             raise ModelConfigError(file, "ss_class_freq", f"needs {self.num_classes - 1} counts")
         if not self.width_factor > 0:
             raise ModelConfigError(file, "width_factor", "must be > 0")
+        if self.class_weighting not in CLASS_WEIGHTINGS:
+            raise ModelConfigError(file, "class_weighting", f"{self.class_weighting!r} is not one of {', '.join(CLASS_WEIGHTINGS)}")
         if not 0.0 <= self.dropout < 1.0:
             raise ModelConfigError(file, "dropout", "must be in [0, 1)")
         return self
@@ -119,10 +127,15 @@ class ModelConfig:
 PAPER = ModelConfig(name="paper", build_unused_up_rwkv=True).validate()
 # nav: the authors' topology with widths cut (about 1/8, thinner still at full resolution,
 # where the 128 x 128 maps and the 3D convs cost the most) to run in real time on 2 CPU cores.
+# Trained for a few CPU epochs rather than the authors' 80 GPU epochs, so two training choices
+# differ from `paper`: dropout 0.1 (0.5 on the head's 8 input channels zeroes half of them) and
+# inv_sqrt class weights (with the authors' near-uniform 1/ln weights the short run collapsed
+# to ground + empty: val recall 25 %, every object class at IoU 0).
 NAV = ModelConfig(
     name="nav", lims=((0.0, 25.6), (-12.8, 12.8), (-0.1, 3.1)), sizes=(128, 128, 16),
     widths=Widths(vfe_hidden=8, sem_in=(8, 8, 16), sem_out=(8, 16, 32), com=(4, 8, 8),
                   unet=(8, 16, 32, 64, 64), up=(64, 32, 16, 8), sem_aux_hidden=16),
+    dropout=0.1, class_weighting="inv_sqrt",
 ).validate()
 TINY = ModelConfig(
     name="tiny", lims=((0.0, 6.4), (-3.2, 3.2), (-0.1, 1.5)), sizes=(32, 32, 8),

@@ -16,13 +16,31 @@ import torch.nn.functional as F
 IGNORE = 255
 
 
-def class_weights(freq: "Iterable[float] | None", n: int) -> torch.Tensor:
-    """1 / ln(count) per class (the authors' weights); counts below e are clamped to e
-    so that a class never seen in training gets a finite weight <= 1. None: all ones."""
+def class_weights(freq: "Iterable[float] | None", n: int, scheme: str = "log") -> torch.Tensor:
+    """Loss weight per class from its training count. None: all ones.
+
+    "log": 1 / ln(count), the authors' weights; counts below e are clamped to e so that a class
+    never seen in training gets a finite weight <= 1.
+    "inv_sqrt": sqrt(max count / count), capped at INV_SQRT_CAP; unseen classes get 1 (they
+    never occur as a target, so their weight only scales nothing).
+    """
     if freq is None:
         return torch.ones(n)
-    f = torch.as_tensor(np.asarray(list(freq), dtype=np.float64)).clamp_min(np.e)
-    return (1.0 / torch.log(f + 0.001)).float()
+    f = torch.as_tensor(np.asarray(list(freq), dtype=np.float64))
+    if scheme == "log":
+        return (1.0 / torch.log(f.clamp_min(np.e) + 0.001)).float()
+    if scheme == "inv_sqrt":
+        seen = f > 0
+        w = torch.ones_like(f)
+        if seen.any():
+            w[seen] = torch.sqrt(f[seen].max() / f[seen]).clamp_max(INV_SQRT_CAP)
+        return w.float()
+    raise ValueError(f"unknown class weighting {scheme!r} (log or inv_sqrt)")
+
+
+# Why a cap: the rarest synthetic class (traffic-sign, 1e-4 of the voxels) would otherwise
+# weigh ~90x the commonest and dominate the early gradient.
+INV_SQRT_CAP = 25.0
 
 
 def class_frequencies(samples: Iterable[dict[str, Any]], num_classes: int = 20,

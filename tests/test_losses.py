@@ -1,5 +1,6 @@
 """Lovasz-softmax and class weights against their definitions."""
 import numpy as np
+import pytest
 import torch
 
 from occrwkv.losses import (ce_lovasz, class_frequencies, class_weights, lovasz_softmax,
@@ -50,6 +51,14 @@ def test_class_weights_are_inverse_log_counts_and_finite_for_unseen_classes():
     assert torch.allclose(w[:2], torch.tensor([1 / np.log(1e9 + 0.001), 1 / np.log(1e3 + 0.001)]).float())
     assert torch.isfinite(w).all() and w[2] <= 1.0
     assert torch.equal(class_weights(None, 4), torch.ones(4))
+
+
+def test_inv_sqrt_class_weights_are_capped_and_one_for_unseen_classes():
+    w = class_weights([1e6, 1e4, 1.0, 0.0], 4, "inv_sqrt")
+    assert w[0].item() == 1.0 and w[1].item() == pytest.approx(10.0)
+    assert w[2].item() == 25.0 and w[3].item() == 1.0          # capped; unseen
+    with pytest.raises(ValueError, match="unknown class weighting"):
+        class_weights([1.0], 1, "median")
 
 
 def test_class_frequencies_count_voxels_and_points():

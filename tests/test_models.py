@@ -218,3 +218,14 @@ def test_import_occrwkv_does_not_import_torch():
 
     code = "import sys, occrwkv, occrwkv.data.labels; assert 'torch' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_sgfe_dense_cell_table_equals_the_unique_cell_path(tiny_frame, monkeypatch):
+    import occrwkv.models.semantic_branch as sb
+    torch.manual_seed(0)
+    model = occrwkv.build("occrwkv", "tiny").eval()
+    pts, occ, _, _ = tiny_frame
+    dense = model.predict(pts, occ)[1]
+    monkeypatch.setattr(sb, "DENSE_CELL_VALUES", 0)
+    unique = model.predict(pts, occ)[1]
+    np.testing.assert_allclose(dense, unique, atol=1e-6)

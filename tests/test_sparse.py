@@ -67,6 +67,20 @@ def test_rulebook_is_cached_and_shared():
         assert rb.neighbours[i, j].item() == want
 
 
+@pytest.mark.parametrize("k", [3, 5])
+def test_dense_table_and_sorted_search_give_the_same_rulebook(k, monkeypatch):
+    import occrwkv.ops.sparse as sparse
+    st = random_sparse(seed=3 + k, B=3, shape=(7, 6, 5))
+    dense = build_rulebook(st.coords, st.spatial_shape, k)
+    monkeypatch.setattr(sparse, "DENSE_TABLE_ENTRIES", 0)
+    searched = build_rulebook(st.coords, st.spatial_shape, k)
+    assert torch.equal(dense.neighbours, searched.neighbours)
+    N = st.num_active
+    for j, (src, dst) in enumerate(dense.pairs):  # pairs = the found entries of column j
+        assert torch.equal(src, dense.neighbours[dst, j]) and bool((src < N).all())
+        assert len(dst) == int((dense.neighbours[:, j] < N).sum())
+
+
 def test_dense_and_batchnorm_on_active_sites():
     st = random_sparse(seed=2, dtype=torch.float32)
     d = st.dense()

@@ -107,3 +107,22 @@ def test_bev_rwkv_token_order_and_grad():
     y.square().sum().backward()
     assert x.grad is not None and torch.isfinite(x.grad).all() and x.grad.abs().sum() > 0
     assert all(p.grad is not None for p in m.parameters())
+
+
+def test_cached_positional_tables_follow_the_decay_and_skip_training():
+    torch.manual_seed(0)
+    mix = SpatialMix(8)
+    x = torch.randn(2, 12, 8)
+    with torch.no_grad():
+        first = mix(x, (3, 4))
+        assert mix._factors is not None
+        mix.spatial_decay.add_(0.7)               # an optimiser step: version bump
+        changed = mix(x, (3, 4))
+    mix._factors_key = mix._factors = None
+    with torch.no_grad():
+        fresh = mix(x, (3, 4))
+    assert not torch.allclose(first, changed) and torch.allclose(changed, fresh, atol=1e-6)
+    mix._factors_key = mix._factors = None
+    y = mix(x, (3, 4))                            # grad mode: no cache, decay gets a gradient
+    y.sum().backward()
+    assert mix._factors is None and mix.spatial_decay.grad is not None

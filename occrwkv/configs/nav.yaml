@@ -25,4 +25,5 @@ use_bev_rwkv: true
 build_unused_up_rwkv: false
 fine_offset_fix: true
 use_ln0: true
-dropout: 0.5
+dropout: 0.1
+class_weighting: inv_sqrt

@@ -8,6 +8,20 @@ from torch import nn
 from ..config import ModelConfig
 
 
+def first_argmax(x: torch.Tensor) -> torch.Tensor:
+    """Index (uint8) of the maximum over dim 0 of x [K <= 255, N], the first one on exact ties.
+
+    Why not torch.max(dim=0).indices: on the CPU its reduction over the outer dim runs ~4x
+    slower than amax (nav head, [20, 262144]: 8.8 ms); amax, one compare and a second amax of
+    the tie-breaking rank K - k take 5 ms."""
+    K = x.shape[0]
+    rank = torch.arange(K, 0, -1, dtype=torch.uint8, device=x.device).view(K, 1)
+    labels = K - ((x == x.amax(dim=0)) * rank).amax(dim=0)
+    if bool((labels == K).any()):  # a NaN column matches no maximum
+        raise ValueError("the model produced NaN logits")
+    return labels
+
+
 class SSCModel(nn.Module):
     """Base of OccRWKV, SCONet and LMSCNet.
 
@@ -60,14 +74,16 @@ class SSCModel(nn.Module):
         returns None in its place. `probs` may be a strided view (no copy);
         np.ascontiguousarray it if you need C order."""
         was_training = self.training
-        self.eval()
+        if was_training:  # Module.train() walks every submodule: ~2 ms each way for OccRWKV
+            self.eval()
         try:
             # inference_mode: nothing of a predict outlives it (rulebooks are per call)
             with torch.inference_mode():
                 logits = self(self.make_batch(points, occupancy))["logits"][0]
                 return self._postprocess(logits, with_probs)
         finally:
-            self.train(was_training)
+            if was_training:
+                self.train()
 
     @staticmethod
     def _postprocess(logits: torch.Tensor, with_probs: bool) -> tuple[np.ndarray, np.ndarray | None]:
@@ -76,7 +92,7 @@ class SSCModel(nn.Module):
         order = sorted(range(1, 4), key=lambda d: -logits.stride(d))
         raw = logits.float().permute(0, *order)
         back = [0] + [1 + order.index(d) for d in range(1, 4)]
-        labels = torch.max(raw, dim=0).indices.to(torch.uint8)
+        labels = first_argmax(raw.reshape(raw.shape[0], -1)).view(raw.shape[1:])
         labels = labels.permute(*[b - 1 for b in back[1:]]).contiguous()
         probs = None
         if with_probs:

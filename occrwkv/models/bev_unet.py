@@ -6,7 +6,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from ..config import ModelConfig
-from .common import double_conv
+from .common import Pointwise2d, double_conv
 from .rwkv_adapter import make_bev_rwkv
 
 
@@ -16,8 +16,8 @@ class ARF(nn.Module):
 
     def __init__(self, c: int, c_sem: int, c_com: int):
         super().__init__()
-        self.adapt_sem = nn.Conv2d(c_sem, c, 1)
-        self.adapt_com = nn.Conv2d(c_com, c, 1)
+        self.adapt_sem = Pointwise2d(c_sem, c)
+        self.adapt_com = Pointwise2d(c_com, c)
         self.att = nn.ModuleList([nn.Conv2d(c, c, 1) for _ in range(3)])
 
     def forward(self, x: torch.Tensor, sem: torch.Tensor, com: torch.Tensor) -> torch.Tensor:
@@ -54,11 +54,13 @@ class BEVUNet(nn.Module):
         prev = (u[4],) + tuple(w.up[:3])
         self.up = nn.ModuleList([Up(p + k, o) for p, k, o in zip(prev, skips, w.up)])
         self.dropout = nn.Dropout(cfg.dropout)
-        self.outc = nn.Conv2d(w.up[3], K * Z, 1)
+        self.outc = Pointwise2d(w.up[3], K * Z)
 
     def forward(self, x: torch.Tensor, sem: list[torch.Tensor], com: list[torch.Tensor]) -> torch.Tensor:
         """x [B, Z + C, H=Y, W=X] -> logits [B, K, X, Y, Z]."""
-        feats = [self.inc(x)]
+        # channels-last throughout: oneDNN's convs run ~30 % faster on it and the RWKV blocks'
+        # token views are free (their outputs are channels-last anyway)
+        feats = [self.inc(x.contiguous(memory_format=torch.channels_last))]
         h = feats[0]
         for i in range(4):
             h = self.down[i](F.max_pool2d(h, 2))
@@ -69,6 +71,6 @@ class BEVUNet(nn.Module):
             feats.append(h)
         for i, up in enumerate(self.up):
             h = up(h, feats[3 - i])
-        out = self.outc(self.dropout(h))
+        out = self.outc(self.dropout(h.contiguous()))  # NCHW: logits in (class, z, y, x) order
         B, _, H, W = out.shape
         return out.view(B, self.K, self.Z, H, W).permute(0, 1, 4, 3, 2)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from ..ops.scatter import scatter_max, scatter_mean
@@ -12,20 +13,84 @@ def _onednn_ok(x: torch.Tensor) -> bool:
             and torch.backends.mkldnn.is_available() and torch.backends.mkldnn.enabled)
 
 
+class _OneDNNSameConv3d(torch.autograd.Function):
+    """Stride-1, 'same'-padded 3D conv whose forward and backward all run on oneDNN.
+
+    Why: autograd's convolution_backward re-selects a backend with the forward's heuristic and,
+    for thin maps, lands on slow_conv3d / slow_conv_dilated3d: 10 to 20x the forward time (an
+    8 -> 8 channel 3^3 conv on 16 x 128 x 128 at batch 1: forward 35 ms, backward 690 ms).
+    Both gradients are themselves stride-1 convolutions:
+      grad_input  = conv(grad_out, W transposed (in <-> out) and flipped, same padding),
+      grad_weight = conv(input with batch <-> channel swapped, kernel = grad_out likewise,
+                         padding p, stride = dilation), transposed back;
+    about 5x faster at batch 1, 1.3x at batch 2 (tested against autograd's gradients)."""
+
+    @staticmethod
+    def forward(ctx, x, weight, bias, padding, dilation):
+        ctx.save_for_backward(x, weight)
+        ctx.padding, ctx.dilation, ctx.has_bias = padding, dilation, bias is not None
+        return torch.mkldnn_convolution(x, weight, bias, padding, (1, 1, 1), dilation, 1)
+
+    @staticmethod
+    def backward(ctx, go):
+        x, weight = ctx.saved_tensors
+        p, d = ctx.padding, ctx.dilation
+        go = go.contiguous()
+        gx = gw = gb = None
+        if ctx.needs_input_grad[0]:
+            wt = weight.transpose(0, 1).flip(2, 3, 4).contiguous()
+            gx = torch.mkldnn_convolution(go, wt, None, p, (1, 1, 1), d, 1)
+        if ctx.needs_input_grad[1]:
+            gw = torch.mkldnn_convolution(x.transpose(0, 1).contiguous(), go.transpose(0, 1).contiguous(),
+                                          None, p, d, (1, 1, 1), 1).transpose(0, 1)
+        if ctx.has_bias and ctx.needs_input_grad[2]:
+            gb = go.sum(dim=(0, 2, 3, 4))
+        return gx, gw, gb, None, None
+
+
 class Conv3d(nn.Conv3d):
     """nn.Conv3d whose k > 1 convs go straight to oneDNN on the CPU.
 
     Why: at batch 1 PyTorch's backend heuristic sends maps with few channels (N*C*D*H <= 20480)
     to its native slow_conv3d, 4 to 7x slower than oneDNN (the SCONet head's 8-channel 3^3 conv
     on 16x128x128: 230 ms -> 35 ms; Geo block_1: 9 -> 2 ms). 1x1x1 convs stay native (faster
-    there), as do all Conv2d (measured: no gain). Same parameters and state_dict as nn.Conv3d;
-    results equal up to float summation order; autograd is that of the op."""
+    there), as do all Conv2d (measured: no gain). Stride-1 'same' convs also take their
+    gradients from oneDNN (_OneDNNSameConv3d); others keep autograd's backward. Same
+    parameters and state_dict as nn.Conv3d; results equal up to float summation order."""
 
     def _conv_forward(self, x, weight, bias):
         if (self.padding_mode == "zeros" and not isinstance(self.padding, str)
                 and max(self.kernel_size) > 1 and _onednn_ok(x)):
+            same = (self.groups == 1 and all(s == 1 for s in self.stride) and all(
+                2 * p == d * (k - 1) for p, d, k in zip(self.padding, self.dilation, self.kernel_size)))
+            if same and torch.is_grad_enabled() and (x.requires_grad or weight.requires_grad):
+                return _OneDNNSameConv3d.apply(x, weight, bias, self.padding, self.dilation)
             return torch.mkldnn_convolution(x, weight, bias, self.padding, self.stride, self.dilation, self.groups)
         return super()._conv_forward(x, weight, bias)
+
+
+class Pointwise2d(nn.Conv2d):
+    """1x1 nn.Conv2d computed as one (batched) matrix product.
+
+    Why: PyTorch's CPU 1x1 conv path is ~2x slower than the GEMM it amounts to (the nav head,
+    8 -> 320 channels on 128 x 128: 14 ms -> 7 ms with 2 threads). Same parameters and
+    state_dict as nn.Conv2d(cin, cout, 1)."""
+
+    def __init__(self, cin: int, cout: int, bias: bool = True):
+        super().__init__(cin, cout, 1, bias=bias)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        B, C, H, W = x.shape
+        w = self.weight.view(self.out_channels, C)
+        if x.dim() == 4 and not x.is_contiguous() and x.is_contiguous(memory_format=torch.channels_last):
+            # channels-last maps: [B*H*W, C] rows, the output stays channels-last
+            y = F.linear(x.permute(0, 2, 3, 1), w, self.bias)
+            return y.permute(0, 3, 1, 2)
+        if self.bias is None:
+            y = torch.matmul(w, x.reshape(B, C, H * W))
+        else:
+            y = torch.baddbmm(self.bias.view(1, -1, 1), w.expand(B, -1, -1), x.reshape(B, C, H * W))
+        return y.view(B, self.out_channels, H, W)
 
 
 def double_conv(cin: int, cout: int) -> nn.Sequential:

@@ -27,8 +27,8 @@ class OccRWKV(SSCModel):
         self.sem = SemanticBranch(cfg)
         self.com = CompletionBranch(cfg)
         self.bev = BEVUNet(cfg)
-        self.register_buffer("sc_weight", class_weights(cfg.sc_class_freq, cfg.num_classes), persistent=False)
-        self.register_buffer("ss_weight", class_weights(cfg.ss_class_freq, cfg.num_classes - 1), persistent=False)
+        self.register_buffer("sc_weight", class_weights(cfg.sc_class_freq, cfg.num_classes, cfg.class_weighting), persistent=False)
+        self.register_buffer("ss_weight", class_weights(cfg.ss_class_freq, cfg.num_classes - 1, cfg.class_weighting), persistent=False)
 
     def unused_parameter_names(self) -> set[str]:
         return {n for n, _ in self.named_parameters()

@@ -125,7 +125,7 @@ class _BEVNet(SSCModel):
             self.head_1_2 = SegmentationHead(8, K)
             self.head_1_4 = SegmentationHead(8, K)
             self.head_1_8 = SegmentationHead(8, K)
-        self.register_buffer("sc_weight", class_weights(cfg.sc_class_freq, K), persistent=False)
+        self.register_buffer("sc_weight", class_weights(cfg.sc_class_freq, K, cfg.class_weighting), persistent=False)
 
     def unused_parameter_names(self) -> set[str]:
         return {n for n, _ in self.named_parameters() if ".fc_i." in n}

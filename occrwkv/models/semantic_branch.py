@@ -12,7 +12,7 @@ from torch import nn
 
 from ..config import ModelConfig
 from ..ops.sparse import SparseTensor, SubMConv3d
-from .common import bev_max, majority_label, seg_max, seg_mean, unique_coords
+from .common import bev_max, majority_label, seg_max, seg_mean, unique_coords, voxel_keys
 from .preprocess import VoxelSet
 from .rwkv_adapter import make_bev_rwkv
 
@@ -37,6 +37,11 @@ class SparseBasicBlock(nn.Module):
         return self.act(short + h)
 
 
+# Largest dense per-cell table (cells x channels) SGFE pools into before it falls back to
+# torch.unique over the occupied cells (the nav grid needs at most 0.3 M values).
+DENSE_CELL_VALUES = 2**24
+
+
 class SGFE(nn.Module):
     """Multi-scale mean pooling (cells of 2, 4, 6, 8 voxels) with sigmoid scale attention."""
 
@@ -57,14 +62,21 @@ class SGFE(nn.Module):
 
     def forward(self, feats: torch.Tensor, coords: torch.Tensor, shape: tuple[int, int, int]) -> torch.Tensor:
         x = torch.relu(self.reduce(feats))
+        batches = int(coords[:, 0].max()) + 1 if coords.shape[0] else 1
         scale_feats = []
         for p, fc in zip(self.POOL, self.pool_fc):
             c = coords.clone()
             c[:, 1:] = torch.div(c[:, 1:], p, rounding_mode="floor")
             pshape = tuple(-(-s // p) for s in shape)
-            cells, inv = unique_coords(c, pshape)
-            pooled = torch.relu(fc(seg_mean(x, inv, cells.shape[0])))
-            scale_feats.append(pooled[inv])
+            n_cells = batches * pshape[0] * pshape[1] * pshape[2]
+            if n_cells * x.shape[1] <= DENSE_CELL_VALUES:
+                # the cell key itself indexes a dense table: no sort, no unique
+                key = voxel_keys(c, pshape)
+                pooled = torch.relu(fc(seg_mean(x, key, n_cells)[key]))
+            else:
+                cells, inv = unique_coords(c, pshape)
+                pooled = torch.relu(fc(seg_mean(x, inv, cells.shape[0])))[inv]
+            scale_feats.append(pooled)
         z = torch.relu(self.fc(torch.stack(scale_feats).sum(0)))
         att = torch.stack([torch.sigmoid(a(z)) for a in self.att])
         sel = self.proj((att * torch.stack(scale_feats)).sum(0))

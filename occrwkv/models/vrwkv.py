@@ -25,9 +25,10 @@ from __future__ import annotations
 import math
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
-from occrwkv.ops.wkv import bi_wkv
+from occrwkv.ops.wkv import bi_wkv, position_factors
 
 __all__ = ["q_shift", "QShift", "SpatialMix", "ChannelMix", "VRWKVBlock", "BEVRWKV"]
 
@@ -40,14 +41,18 @@ def q_shift(x: torch.Tensor, hw: tuple[int, int], shift: int = 1, gamma: float =
     H, W = hw
     if H * W != T:
         raise ValueError(f"hw={hw} does not match T={T}")
-    g = int(C * gamma)
+    g, s = int(C * gamma), shift
     xs = x.reshape(B, H, W, C)
-    out = torch.zeros_like(xs)
-    out[:, :, shift:, 0:g] = xs[:, :, :W - shift, 0:g]                # from the left
-    out[:, :, :W - shift, g:2 * g] = xs[:, :, shift:, g:2 * g]        # from the right
-    out[:, shift:, :, 2 * g:3 * g] = xs[:, :H - shift, :, 2 * g:3 * g]  # from above
-    out[:, :H - shift, :, 3 * g:4 * g] = xs[:, shift:, :, 3 * g:4 * g]  # from below
-    out[..., 4 * g:] = xs[..., 4 * g:]
+    # one zero-padded copy and one concatenation of its shifted windows (2 ops rather than
+    # a zero fill and five slice copies: the blocks are op-overhead bound on the CPU)
+    pad = F.pad(xs, (0, 0, s, s, s, s))                            # [B, H+2s, W+2s, C]
+    out = torch.cat([
+        pad[:, s:s + H, 0:W, 0:g],                  # from the left (x - s)
+        pad[:, s:s + H, 2 * s:2 * s + W, g:2 * g],  # from the right (x + s)
+        pad[:, 0:H, s:s + W, 2 * g:3 * g],          # from above (h - s)
+        pad[:, 2 * s:2 * s + H, s:s + W, 3 * g:4 * g],  # from below (h + s)
+        xs[..., 4 * g:],
+    ], dim=-1)
     return out.view(B, T, C)
 
 
@@ -92,17 +97,33 @@ class SpatialMix(nn.Module):
         self.receptance = nn.Linear(C, C, bias=False)
         self.key_norm = nn.LayerNorm(C) if key_norm else None
         self.output = nn.Linear(C, C, bias=False)
+        self._factors_key: tuple | None = None
+        self._factors: tuple[torch.Tensor, torch.Tensor] | None = None
+
+    def _cached_factors(self, T: int) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """Bi-WKV's positional tables of spatial_decay / T, reused while the decay is unchanged
+        (its in-place version counter) and no gradient is wanted: ~0.2 ms of a 3 ms block."""
+        d = self.spatial_decay
+        if torch.is_grad_enabled() and d.requires_grad:
+            return None
+        key = (T, d._version, d.data_ptr(), d.dtype, d.device)
+        if key != self._factors_key:
+            self._factors = position_factors(d.detach() / T, T)
+            self._factors_key = key
+        return self._factors
 
     def forward(self, x: torch.Tensor, hw: tuple[int, int]) -> torch.Tensor:
         T = x.shape[1]
         xx = self.shift(x, hw)
-        xk = x * self.spatial_mix_k + xx * (1 - self.spatial_mix_k)
-        xv = x * self.spatial_mix_v + xx * (1 - self.spatial_mix_v)
-        xr = x * self.spatial_mix_r + xx * (1 - self.spatial_mix_r)
+        # x * mu + xx * (1 - mu) as one fused op per coefficient: xx + (x - xx) * mu
+        dx = x - xx
+        xk = torch.addcmul(xx, dx, self.spatial_mix_k)
+        xv = torch.addcmul(xx, dx, self.spatial_mix_v)
+        xr = torch.addcmul(xx, dx, self.spatial_mix_r)
         k = self.key(xk)
         v = self.value(xv)
         sr = torch.sigmoid(self.receptance(xr))
-        y = bi_wkv(self.spatial_decay / T, self.spatial_first / T, k, v)
+        y = bi_wkv(self.spatial_decay / T, self.spatial_first / T, k, v, factors=self._cached_factors(T))
         if self.key_norm is not None:
             y = self.key_norm(y)
         return self.output(sr * y)
@@ -128,8 +149,9 @@ class ChannelMix(nn.Module):
 
     def forward(self, x: torch.Tensor, hw: tuple[int, int]) -> torch.Tensor:
         xx = self.shift(x, hw)
-        xk = x * self.spatial_mix_k + xx * (1 - self.spatial_mix_k)
-        xr = x * self.spatial_mix_r + xx * (1 - self.spatial_mix_r)
+        dx = x - xx
+        xk = torch.addcmul(xx, dx, self.spatial_mix_k)
+        xr = torch.addcmul(xx, dx, self.spatial_mix_r)
         k = torch.square(torch.relu(self.key(xk)))
         if self.key_norm is not None:
             k = self.key_norm(k)
@@ -166,6 +188,7 @@ class BEVRWKV(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         B, C, H, W = x.shape
-        tokens = x.flatten(2).transpose(1, 2)          # [B, H*W, C]
+        # a view for channels-last maps, one copy otherwise; the output is channels-last
+        tokens = x.permute(0, 2, 3, 1).reshape(B, H * W, C)   # [B, H*W, C]
         y = self.block(tokens, (H, W))
-        return y.transpose(1, 2).reshape(B, C, H, W)
+        return y.view(B, H, W, C).permute(0, 3, 1, 2)

@@ -9,8 +9,20 @@ torch_scatter returns for sum/mean/max).  Gradients flow through all three: ``sc
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 
 __all__ = ["scatter_sum", "scatter_mean", "scatter_max", "scatter_count", "unique_voxels"]
+
+
+# Why pad: the CPU index_add_ / scatter_reduce kernels take a per-element path for rows of
+# 4 to 15 values and a vectorised one from 16 (10k rows into 5k segments, 2 threads: amax
+# 1.6 ms at width 8, 0.3 ms at 16; sum 0.52 vs 0.26 ms), so narrow rows are zero-padded to 16
+# and sliced back (values and gradients unchanged).
+_FAST_WIDTH = 16
+
+
+def _narrow(src: torch.Tensor) -> bool:
+    return src.dim() == 2 and src.device.type == "cpu" and 4 <= src.shape[1] < _FAST_WIDTH
 
 
 def _expand_index(index: torch.Tensor, src: torch.Tensor) -> torch.Tensor:
@@ -21,6 +33,8 @@ def _expand_index(index: torch.Tensor, src: torch.Tensor) -> torch.Tensor:
 
 def scatter_sum(src: torch.Tensor, index: torch.Tensor, dim_size: int) -> torch.Tensor:
     """out[m] = sum of src[n] with index[n] == m."""
+    if _narrow(src):
+        return scatter_sum(F.pad(src, (0, _FAST_WIDTH - src.shape[1])), index, dim_size)[:, :src.shape[1]]
     out = src.new_zeros((dim_size, *src.shape[1:]))
     return out.index_add_(0, index, src)
 
@@ -43,6 +57,8 @@ def scatter_max(src: torch.Tensor, index: torch.Tensor, dim_size: int) -> torch.
 
     Values only: OccRWKV uses ``torch_scatter.scatter_max(...)[0]``.
     """
+    if _narrow(src):
+        return scatter_max(F.pad(src, (0, _FAST_WIDTH - src.shape[1])), index, dim_size)[:, :src.shape[1]]
     out = src.new_zeros((dim_size, *src.shape[1:]))
     return out.scatter_reduce(0, _expand_index(index, src), src, reduce="amax", include_self=False)
 

@@ -12,10 +12,10 @@ site p and only there::
 i.e. exactly ``F.conv3d(dense, W, padding=k//2)`` read at the active sites, with ``W`` in
 ``nn.Conv3d``'s layout [out, in, k, k, k] over the dense [B, C, X, Y, Z] grid.
 
-Rulebook: coords are packed into int64 keys ((b*X + x)*Y + y)*Z + z and sorted once; for each
-of the k^3 offsets the shifted keys are located with ``torch.searchsorted`` (out-of-grid shifts
-are dropped).  The result, a neighbour table [N, k^3] (N = "no neighbour") plus per-offset
-(in, out) index pairs, is cached in ``SparseTensor.indice_dict`` under (indice_key, k);
+Rulebook: coords are packed into int64 keys ((b*X + x)*Y + y)*Z + z of the grid padded by k//2;
+the shifted keys of all k^3 offsets are located in one vectorised lookup (a dense key table,
+or ``torch.searchsorted`` for very large grids); out-of-grid shifts find nothing.  The result, a neighbour table
+[N, k^3] (N = "no neighbour"; per-offset (in, out) index pairs derived on demand), is cached in ``SparseTensor.indice_dict`` under (indice_key, k);
 :meth:`SparseTensor.replace_feature` shares the dict, so every conv on the same voxel set
 (spconv's ``indice_key`` convention) reuses one rulebook.
 
@@ -32,6 +32,7 @@ used even when installed: this implementation also runs on CUDA tensors.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -39,20 +40,33 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["SparseTensor", "Rulebook", "build_rulebook", "SubMConv3d", "IM2COL_BYTES"]
+__all__ = ["SparseTensor", "Rulebook", "build_rulebook", "SubMConv3d", "IM2COL_BYTES", "DENSE_TABLE_ENTRIES"]
 
 # Largest im2col matrix (bytes) before falling back to the per-offset loop.
 IM2COL_BYTES = 256 * 2**20
 
 
+# Largest dense lookup table (entries, B*X*Y*Z) for the rulebook before sorted-key search.
+DENSE_TABLE_ENTRIES = 2**26
+
+
 @dataclass(frozen=True)
 class Rulebook:
     """Neighbour table [N, K] (value N = no neighbour; column order = kernel order of a
-    Conv3d weight, flattened (dx, dy, dz) row-major) and per-offset (in_idx, out_idx) pairs."""
+    Conv3d weight, flattened (dx, dy, dz) row-major); `pairs` (per-offset (in_idx, out_idx))
+    are derived from it on first use, since only the per-offset compute path needs them."""
 
     kernel_size: int
     neighbours: torch.Tensor
-    pairs: tuple[tuple[torch.Tensor, torch.Tensor], ...]
+
+    @functools.cached_property
+    def pairs(self) -> tuple[tuple[torch.Tensor, torch.Tensor], ...]:
+        N = self.neighbours.shape[0]
+        out = []
+        for j in range(self.neighbours.shape[1]):
+            dst = torch.nonzero(self.neighbours[:, j] < N).squeeze(1)
+            out.append((self.neighbours[dst, j], dst))
+        return tuple(out)
 
 
 class SparseTensor:
@@ -101,39 +115,36 @@ def _encode(b, x, y, z, shape) -> torch.Tensor:
 
 
 def build_rulebook(coords: torch.Tensor, spatial_shape, kernel_size: int) -> Rulebook:
-    """Neighbour table and pairs for a submanifold conv of odd ``kernel_size`` (see module doc)."""
+    """Neighbour table for a submanifold conv of odd ``kernel_size`` (see module doc).
+
+    Keys live in the grid padded by k//2 on every side, so each offset is one scalar added to
+    the keys and an out-of-grid neighbour is simply a padding cell that holds no voxel. The
+    shifted keys [N, k^3] are looked up in a dense key -> row table when it is small enough
+    (<= DENSE_TABLE_ENTRIES), else by ``searchsorted`` in the sorted keys (same result)."""
     if kernel_size % 2 != 1:
         raise ValueError(f"submanifold conv needs an odd kernel size, got {kernel_size}")
     coords = coords.long()
     N = coords.shape[0]
     dev = coords.device
-    shape = tuple(int(s) for s in spatial_shape)
-    b, x, y, z = coords.unbind(1)
-    keys = _encode(b, x, y, z, shape)
-    sorted_keys, order = torch.sort(keys)
+    K = kernel_size ** 3
+    if N == 0:
+        return Rulebook(kernel_size, torch.zeros((0, K), dtype=torch.long, device=dev))
     r = kernel_size // 2
-    arange = torch.arange(N, device=dev)
-    cols, pairs = [], []
-    rng = range(-r, r + 1)
-    for dx in rng:
-        for dy in rng:
-            for dz in rng:
-                if dx == 0 and dy == 0 and dz == 0:
-                    cols.append(arange)
-                    pairs.append((arange, arange))
-                    continue
-                nx, ny, nz = x + dx, y + dy, z + dz
-                inside = ((nx >= 0) & (nx < shape[0]) & (ny >= 0) & (ny < shape[1])
-                          & (nz >= 0) & (nz < shape[2]))
-                nkeys = _encode(b, nx, ny, nz, shape)
-                pos = torch.searchsorted(sorted_keys, nkeys).clamp_max(max(N - 1, 0))
-                found = inside & (sorted_keys[pos] == nkeys) if N else inside
-                src = torch.where(found, order[pos], torch.full_like(pos, N))
-                cols.append(src)
-                out_idx = arange[found]
-                pairs.append((src[found], out_idx))
-    neighbours = torch.stack(cols, dim=1) if N else torch.zeros((0, kernel_size ** 3), dtype=torch.long, device=dev)
-    return Rulebook(kernel_size, neighbours, tuple(pairs))
+    X, Y, Z = (int(s) + 2 * r for s in spatial_shape)
+    keys = _encode(coords[:, 0], coords[:, 1] + r, coords[:, 2] + r, coords[:, 3] + r, (X, Y, Z))
+    d = torch.arange(-r, r + 1, device=dev)
+    offs = torch.cartesian_prod(d, d, d)                        # [K, 3], (dx, dy, dz) row-major
+    nkeys = keys[:, None] + (offs[:, 0] * (Y * Z) + offs[:, 1] * Z + offs[:, 2])[None]   # [N, K]
+    total = (int(coords[:, 0].max()) + 1) * X * Y * Z
+    if total <= DENSE_TABLE_ENTRIES:
+        table = torch.full((total,), N, dtype=torch.long, device=dev)
+        table[keys] = torch.arange(N, device=dev)
+        src = table[nkeys]
+    else:
+        sorted_keys, order = torch.sort(keys)
+        pos = torch.searchsorted(sorted_keys, nkeys).clamp_max(N - 1)
+        src = torch.where(sorted_keys[pos] == nkeys, order[pos], torch.full_like(pos, N))
+    return Rulebook(kernel_size, src)
 
 
 class SubMConv3d(nn.Module):
@@ -178,7 +189,8 @@ class SubMConv3d(nn.Module):
                 self.mode == "auto" and N * K * self.in_channels * feats.element_size() <= IM2COL_BYTES)
             if use_im2col:
                 padded = torch.cat([feats, feats.new_zeros((1, feats.shape[1]))], dim=0)
-                cols = padded[rb.neighbours].reshape(N, K * self.in_channels)     # [N, K*Cin]
+                # index_select on the flat table: ~3x faster than advanced indexing on the CPU
+                cols = padded.index_select(0, rb.neighbours.reshape(-1)).view(N, K * self.in_channels)
                 wmat = w.permute(2, 1, 0).reshape(K * self.in_channels, self.out_channels)
                 out = cols @ wmat
             else:

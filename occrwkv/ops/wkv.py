@@ -47,8 +47,9 @@ Inputs of half/bfloat16 are computed in float32 (as the CUDA kernel does) and ca
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 
-__all__ = ["bi_wkv", "bi_wkv_direct", "bi_wkv_logspace", "DIRECT_LIMIT"]
+__all__ = ["bi_wkv", "bi_wkv_direct", "bi_wkv_logspace", "position_factors", "DIRECT_LIMIT"]
 
 # Largest max|w|*(T-1) for which the direct (cumsum) path is used, per compute dtype.
 DIRECT_LIMIT = {torch.float32: 40.0, torch.float64: 600.0}
@@ -59,18 +60,12 @@ _NEG = -1.0e4
 # a strided dim, so the work is done in [B, C, T] layout.
 def _excl_cumsum(x: torch.Tensor) -> torch.Tensor:
     """sum_{i<t} x_i along the last dim (exact shift, no subtraction)."""
-    out = torch.zeros_like(x)
-    if x.shape[-1] > 1:
-        out[..., 1:] = torch.cumsum(x[..., :-1], dim=-1)
-    return out
+    return F.pad(torch.cumsum(x[..., :-1], dim=-1), (1, 0))
 
 
 def _excl_rev_cumsum(x: torch.Tensor) -> torch.Tensor:
     """sum_{i>t} x_i along the last dim."""
-    out = torch.zeros_like(x)
-    if x.shape[-1] > 1:
-        out[..., :-1] = torch.flip(torch.cumsum(torch.flip(x[..., 1:], (-1,)), dim=-1), (-1,))
-    return out
+    return F.pad(torch.flip(torch.cumsum(torch.flip(x[..., 1:], (-1,)), dim=-1), (-1,)), (0, 1))
 
 
 def _check(w, u, k, v):
@@ -104,24 +99,25 @@ def _position_factors(w: torch.Tensor, T: int) -> tuple[torch.Tensor, torch.Tens
     return f, g
 
 
-def bi_wkv_direct(w: torch.Tensor, u: torch.Tensor, k: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-    """The cumsum recipe (module docstring); callers normally use :func:`bi_wkv`."""
+def bi_wkv_direct(w: torch.Tensor, u: torch.Tensor, k: torch.Tensor, v: torch.Tensor,
+                  factors: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
+    """The cumsum recipe (module docstring); callers normally use :func:`bi_wkv`.
+    `factors`: precomputed ``position_factors(w, T)``."""
     _check(w, u, k, v)
     T = k.shape[1]
     kt = k.transpose(1, 2).contiguous()                                        # [B,C,T]
     vt = v.transpose(1, 2).contiguous()
     m = kt.detach().amax(dim=2, keepdim=True)
     e = torch.exp(kt - m)                                         # <= 1
-    f, g = _position_factors(w, T)                                # [C,T]
-    ev = e * vt
-    ew = torch.exp(w)[:, None]
-    past_num = _excl_cumsum(ev * f)
-    past_den = _excl_cumsum(e * f)
-    fut_num = _excl_rev_cumsum(ev * g)
-    fut_den = _excl_rev_cumsum(e * g)
+    f, g = factors if factors is not None else _position_factors(w, T)   # [C,T]
+    # numerator (e*v) and denominator (e) sums stacked: every op below runs once for both
+    x = torch.stack([e * vt, e])                                  # [2,B,C,T]
+    past = _excl_cumsum(x * f)
+    fut = _excl_rev_cumsum(x * g)
     self_w = torch.exp(u)[:, None] * e
-    num = ew * (g * past_num + f * fut_num) + self_w * vt
-    den = ew * (g * past_den + f * fut_den) + self_w
+    nd = torch.exp(w)[:, None] * (g * past + f * fut)
+    num = nd[0] + self_w * vt
+    den = nd[1] + self_w
     return (num / den).transpose(1, 2)
 
 
@@ -171,7 +167,15 @@ def bi_wkv_logspace(w: torch.Tensor, u: torch.Tensor, k: torch.Tensor, v: torch.
     return (num / den).transpose(1, 2)
 
 
-def bi_wkv(w: torch.Tensor, u: torch.Tensor, k: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+def position_factors(w: torch.Tensor, T: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """The (f, g) tables [C, T] of the direct path for this w, in its compute dtype; pass them
+    to :func:`bi_wkv` to reuse them across calls while w does not change (inference)."""
+    cdt = torch.float64 if w.dtype == torch.float64 else torch.float32
+    return _position_factors(w.to(cdt), T)
+
+
+def bi_wkv(w: torch.Tensor, u: torch.Tensor, k: torch.Tensor, v: torch.Tensor, *,
+           factors: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
     """Bidirectional WKV, exactly the formula of the module docstring.
 
     w, u: [C]; k, v: [B, T, C]  ->  [B, T, C] (dtype of k).  Differentiable by autograd.
@@ -185,7 +189,7 @@ def bi_wkv(w: torch.Tensor, u: torch.Tensor, k: torch.Tensor, v: torch.Tensor) -
     T = k.shape[1]
     reach = float(w_.detach().abs().max()) * max(T - 1, 0) if w_.numel() else 0.0
     if reach <= DIRECT_LIMIT[cdt]:
-        out = bi_wkv_direct(w_, u_, k_, v_)
+        out = bi_wkv_direct(w_, u_, k_, v_, factors)
     else:
         out = bi_wkv_logspace(w_, u_, k_, v_)
     return out.to(out_dtype)
