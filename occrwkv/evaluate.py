@@ -7,7 +7,8 @@ against `DATA/sequences/XX/voxels/NNNNNN.{label,invalid}` exactly as `metrics` d
 (`torch.utils.flop_counter.FlopCounterMode`, 2 per multiply-add, ops it knows: conv,
 matmul, ...), CPU FPS (1 / median seconds per `predict` over frames after one warm-up,
 with `threads` torch threads) and peak memory (CUDA: max allocated; CPU: peak rise of the
-process's resident set during one `predict`, sampled every 2 ms from /proc/self/statm).
+process's resident set during one `predict`, sampled every 2 ms from /proc/self/statm, after
+handing the allocator's free pages back to the OS).
 
 `no_completion_metrics`: the input occupancy as the prediction. It has no semantics, so
 it is class-agnostic: it scores only completion IoU / precision / recall, and its mIoU
@@ -81,6 +82,17 @@ def _rss_bytes() -> int | None:
         return None
 
 
+def _release_free_heap() -> None:
+    """Return the allocator's free pages to the OS (glibc malloc_trim), so that the RSS rise
+    of the next call is its own peak and not hidden by memory freed by earlier frames."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc: the rise may then under-read
+        pass
+
+
 def peak_memory_mb(fn, device="cpu") -> float | None:
     """Peak extra memory while running fn() (see module doc)."""
     if str(device).startswith("cuda"):
@@ -88,6 +100,7 @@ def peak_memory_mb(fn, device="cpu") -> float | None:
         before = torch.cuda.memory_allocated(device)
         fn()
         return (torch.cuda.max_memory_allocated(device) - before) / 2 ** 20
+    _release_free_heap()
     base = _rss_bytes()
     if base is None:
         fn()
