@@ -82,7 +82,7 @@ class Pointwise2d(nn.Conv2d):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         B, C, H, W = x.shape
         w = self.weight.view(self.out_channels, C)
-        if x.dim() == 4 and not x.is_contiguous() and x.is_contiguous(memory_format=torch.channels_last):
+        if not x.is_contiguous() and x.is_contiguous(memory_format=torch.channels_last):
             # channels-last maps: [B*H*W, C] rows, the output stays channels-last
             y = F.linear(x.permute(0, 2, 3, 1), w, self.bias)
             return y.permute(0, 3, 1, 2)

@@ -25,6 +25,10 @@ def _narrow(src: torch.Tensor) -> bool:
     return src.dim() == 2 and src.device.type == "cpu" and 4 <= src.shape[1] < _FAST_WIDTH
 
 
+def _padded(reduce, src: torch.Tensor, index: torch.Tensor, dim_size: int) -> torch.Tensor:
+    return reduce(F.pad(src, (0, _FAST_WIDTH - src.shape[1])), index, dim_size)[:, :src.shape[1]]
+
+
 def _expand_index(index: torch.Tensor, src: torch.Tensor) -> torch.Tensor:
     if index.dim() != 1 or index.shape[0] != src.shape[0]:
         raise ValueError(f"index must be [N={src.shape[0]}], got {tuple(index.shape)}")
@@ -34,7 +38,7 @@ def _expand_index(index: torch.Tensor, src: torch.Tensor) -> torch.Tensor:
 def scatter_sum(src: torch.Tensor, index: torch.Tensor, dim_size: int) -> torch.Tensor:
     """out[m] = sum of src[n] with index[n] == m."""
     if _narrow(src):
-        return scatter_sum(F.pad(src, (0, _FAST_WIDTH - src.shape[1])), index, dim_size)[:, :src.shape[1]]
+        return _padded(scatter_sum, src, index, dim_size)
     out = src.new_zeros((dim_size, *src.shape[1:]))
     return out.index_add_(0, index, src)
 
@@ -58,7 +62,7 @@ def scatter_max(src: torch.Tensor, index: torch.Tensor, dim_size: int) -> torch.
     Values only: OccRWKV uses ``torch_scatter.scatter_max(...)[0]``.
     """
     if _narrow(src):
-        return scatter_max(F.pad(src, (0, _FAST_WIDTH - src.shape[1])), index, dim_size)[:, :src.shape[1]]
+        return _padded(scatter_max, src, index, dim_size)
     out = src.new_zeros((dim_size, *src.shape[1:]))
     return out.scatter_reduce(0, _expand_index(index, src), src, reduce="amax", include_self=False)
 

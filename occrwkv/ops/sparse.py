@@ -14,8 +14,9 @@ i.e. exactly ``F.conv3d(dense, W, padding=k//2)`` read at the active sites, with
 
 Rulebook: coords are packed into int64 keys ((b*X + x)*Y + y)*Z + z of the grid padded by k//2;
 the shifted keys of all k^3 offsets are located in one vectorised lookup (a dense key table,
-or ``torch.searchsorted`` for very large grids); out-of-grid shifts find nothing.  The result, a neighbour table
-[N, k^3] (N = "no neighbour"; per-offset (in, out) index pairs derived on demand), is cached in ``SparseTensor.indice_dict`` under (indice_key, k);
+or ``torch.searchsorted`` for very large grids); out-of-grid shifts find nothing.  The result,
+a neighbour table [N, k^3] (N = "no neighbour"; per-offset (in, out) index pairs derived on
+demand), is cached in ``SparseTensor.indice_dict`` under (indice_key, k);
 :meth:`SparseTensor.replace_feature` shares the dict, so every conv on the same voxel set
 (spconv's ``indice_key`` convention) reuses one rulebook.
 
