@@ -31,7 +31,7 @@ trial:
   goal_tolerance_m: 0.5
   time_limit_s: 120.0        # sim s: without perception the robot may explore along a 20 m wall first
   max_planning_failures: 5
-  planner_time_budget_s: 2.0
+  planner_time_budget_s: 30.0   # a safety net only: plans are bounded by iterations (row: planner_deadline_hits)
   unknown_policy: optimistic
   map:
     prediction_policy: window  # replace inside the perceived footprint (see occnav/mapping.py)

@@ -9,8 +9,17 @@ worker), "ray" (optional extra `occnav[ray]`: one task per trial, the same rows)
 
 Rows are appended to DIR/trials.jsonl as trials finish, one whole JSON line each, flushed and
 fsynced, so an interrupt or a crash leaves only whole lines. A row's `key` hashes (world,
-seed, perception, checkpoint, trial config); `resume=True` skips keys already in the file.
-A trial that raises becomes a row with `success: false, status: "error", error: "..."`.
+seed, perception, checkpoint, trial config); `resume=True` skips keys already in the file,
+except infrastructure error rows, which it runs again (`rerun_errors`: "infrastructure", the
+default; "all": trial errors too, say after fixing a module; "none": keep every error row). A
+trial error is kept by default because a rerun of the same trial raises the same way.
+A trial that raises becomes a row with `success: false, status: "error", error_kind: "trial",
+error: "..."`. A worker process that dies (killed, out of memory, a segfault in native code)
+breaks the whole pool: the pool is rebuilt and every trial it lost runs again, so a death
+never turns queued trials into rows. The trials that were running when a worker died are
+suspects: they run again last, one worker at a time, so that a death is then theirs alone; a
+trial whose worker dies `MAX_WORKER_DEATHS` (2) times becomes an error row with
+`error_kind: "infrastructure"`. The report keeps error rows out of the navigation results.
 
 Experiment file (YAML; every key optional except `worlds`):
     name: table3
@@ -28,8 +37,12 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
+import tempfile
 import time
+from collections import Counter
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 import multiprocessing as mp
@@ -41,6 +54,7 @@ from occnav.errors import ConfigError
 from occnav.trial import TrialConfig
 
 DEFAULT_EXPERIMENT = Path(__file__).resolve().parent.parent / "experiments" / "table3.yaml"
+MAX_WORKER_DEATHS = 2  # a trial whose worker died this often is an error row, not retried again
 _EXP_KEYS = ("name", "description", "worlds", "perception", "checkpoints", "trials_per_world", "seed", "trial")
 
 
@@ -78,8 +92,8 @@ def _world_ids(spec, file: str) -> list[str]:
     for fam, seeds in fams.items():
         if isinstance(seeds, int):
             seeds = list(range(seeds))
-        if not isinstance(seeds, list) or not all(isinstance(s, int) for s in seeds):
-            raise ConfigError(file, f"worlds.families.{fam}", "must be a list of integer seeds or a count")
+        if not isinstance(seeds, list) or not all(isinstance(s, int) and s >= 0 for s in seeds):
+            raise ConfigError(file, f"worlds.families.{fam}", "must be a list of integer seeds >= 0 or a count")
         ids += [f"{fam}:{s}" for s in seeds]
     if not ids:
         raise ConfigError(file, "worlds", "no worlds")
@@ -89,10 +103,14 @@ def _world_ids(spec, file: str) -> list[str]:
 def load_experiment(path: str | Path | None = None) -> Experiment:
     path = Path(path) if path else DEFAULT_EXPERIMENT
     file = str(path)
+    from occnav.world.spec import DuplicateKeyError, UniqueKeyLoader
+
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        data = yaml.load(path.read_text(encoding="utf-8"), Loader=UniqueKeyLoader)  # noqa: S506 (safe)
     except FileNotFoundError:
         raise ConfigError(file, None, "experiment file not found") from None
+    except DuplicateKeyError as err:
+        raise ConfigError(file, str(err.key), f"duplicate key at line {err.mark.line + 1}") from None
     except yaml.YAMLError as err:
         raise ConfigError(file, None, f"malformed YAML: {err}") from None
     if not isinstance(data, dict):
@@ -113,6 +131,7 @@ def load_experiment(path: str | Path | None = None) -> Experiment:
     seed = data.get("seed", 0)
     if not isinstance(seed, int) or isinstance(seed, bool):
         raise ConfigError(file, "seed", f"must be an integer, got {seed!r}")
+    check_seed(seed, "seed", file)
     ckpts = data.get("checkpoints") or {}
     if not isinstance(ckpts, dict):
         raise ConfigError(file, "checkpoints", "must map a perception module to a checkpoint path")
@@ -133,6 +152,60 @@ def load_experiment(path: str | Path | None = None) -> Experiment:
                       checkpoints=tuple(sorted((str(k), str(v)) for k, v in ckpts.items())),
                       trials_per_world=n, seed=seed,
                       trial=TrialConfig.from_dict(trial, file))
+
+
+# ---- up-front checks: the commands run them before any simulation ------------------------
+def check_seed(seed: int, field: str = "--seed", file: str | None = None) -> int:
+    """numpy (and so every trial and generator) takes seeds >= 0 only."""
+    if seed < 0:
+        raise ConfigError(file, field, f"must be >= 0 (numpy seeds are non-negative), got {seed}")
+    return seed
+
+
+def check_workers(workers: int | None) -> None:
+    if workers is not None and workers < 0:
+        raise ConfigError(None, "--workers", f"must be >= 1 (or 0: in this process), got {workers}")
+
+
+def check_checkpoint(name: str, checkpoint: str | None, field: str = "--checkpoint") -> None:
+    """A checkpoint for a module that takes none would be ignored silently (see occnav.perception)."""
+    from occnav.perception import check_checkpoint as check
+
+    check(name, checkpoint, field)
+
+
+def _writable(folder: Path, field: str) -> None:
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as err:
+        raise ConfigError(str(folder), field, f"cannot write into it: {err.strerror or err}") from None
+
+
+def check_out_dir(path: str | Path, field: str = "--out") -> Path:
+    """Fail now, not after the run, when the output folder cannot be made or written: checks
+    the folder or its nearest existing ancestor (creates nothing)."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ConfigError(str(path), field, "exists and is not a directory")
+    base = path.absolute()
+    while not base.exists():
+        base = base.parent
+    if not base.is_dir():
+        raise ConfigError(str(path), field, f"cannot create it: {base} is a file")
+    _writable(base, field)
+    return path
+
+
+def check_out_file(path: str | Path, field: str = "--out") -> Path:
+    """Like `check_out_dir` for a file: not a folder, and its folder can be made and written."""
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(str(path), field, "is a directory, expected a file name")
+    check_out_dir(path.parent, field)
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ConfigError(str(path), field, "exists and is not writable")
+    return path
 
 
 # ---- tasks and rows -----------------------------------------------------------------
@@ -160,24 +233,36 @@ def run_task(task: dict) -> dict:
     from occnav.trial import run_trial
 
     t0 = time.perf_counter()
-    base = {k: task[k] for k in ("key", "world", "perception", "seed", "checkpoint", "config_hash")}
     try:
         row = run_trial(task["world"], task["perception"], task["seed"], TrialConfig.from_dict(task["config"]),
                         checkpoint=task.get("checkpoint"))
-        row.update(base)
+        row.update(_task_fields(task))
     except Exception as err:  # isolation: the sweep goes on, the row says why
-        row = dict(base, success=False, status="error", error=f"{type(err).__name__}: {err}",
-                   planner=task["config"].get("planner") or "default")
+        row = error_row(task, "trial", f"{type(err).__name__}: {err}")
     row["wall_time_s"] = time.perf_counter() - t0
     return row
 
 
+def _task_fields(task: dict) -> dict:
+    return {k: task[k] for k in ("key", "world", "perception", "seed", "checkpoint", "config_hash")}
+
+
+def error_row(task: dict, kind: str, message: str) -> dict:
+    """A row for a trial with no navigation outcome. kind: "trial" (it raised) or
+    "infrastructure" (its worker died, or its row could not come back)."""
+    return dict(_task_fields(task), success=False, status="error", error_kind=kind, error=message,
+                planner=task["config"].get("planner") or "default")
+
+
 _WORKER_READY = False
+_MARKS_DIR: str | None = None
 
 
-def init_worker(preload: list[tuple[str, str | None]] = ()) -> None:
-    """One thread per worker for torch and pybullet; load the networks once."""
-    global _WORKER_READY
+def init_worker(preload: list[tuple[str, str | None]] = (), marks_dir: str | None = None) -> None:
+    """One thread per worker for torch and pybullet; load the networks once. `marks_dir`: where
+    `_pool_task` notes the trial this worker is running (see `_pool_pass`)."""
+    global _WORKER_READY, _MARKS_DIR
+    _MARKS_DIR = marks_dir
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
         import torch
@@ -195,6 +280,17 @@ def init_worker(preload: list[tuple[str, str | None]] = ()) -> None:
     _WORKER_READY = True
 
 
+def _pool_task(task: dict) -> dict:
+    """run_task in a pool worker, after noting its key in MARKS_DIR/<pid>: if a worker dies, the
+    notes tell the trials it was running from those still queued. A file per worker, replaced
+    atomically, needs no lock that a killed worker could leave held."""
+    if _MARKS_DIR:
+        tmp = Path(_MARKS_DIR) / f"{os.getpid()}.tmp"
+        tmp.write_text(task["key"], encoding="utf-8")
+        os.replace(tmp, tmp.with_suffix(""))
+    return run_task(task)
+
+
 def _ray_task(task: dict, preload) -> dict:
     if not _WORKER_READY:
         init_worker(preload)
@@ -203,16 +299,18 @@ def _ray_task(task: dict, preload) -> dict:
 
 def check_perception(exp: Experiment) -> None:
     """Fail fast, in the main process, on unknown modules or missing checkpoints."""
-    from occnav.perception import BUILTIN, SHIPPED_CHECKPOINTS
+    from occnav.perception import BUILTIN, REGISTRY, parse_name
 
     for name in exp.perception:
         ckpt = exp.checkpoint_for(name)
-        if name in ("sconet", "occrwkv"):
-            path = Path(ckpt) if ckpt else SHIPPED_CHECKPOINTS[name]
+        check_checkpoint(name, ckpt)
+        base, _ = parse_name(name)
+        if base in REGISTRY and REGISTRY[base].checkpoint is not None:
+            path = Path(ckpt) if ckpt else REGISTRY[base].checkpoint
             if not path.is_file():
                 raise ConfigError(str(path), "checkpoint",
                                   f"no checkpoint for perception '{name}' (train one or pass --checkpoint {name}=FILE)")
-        elif name not in BUILTIN and ":" not in name:
+        elif base not in REGISTRY and ":" not in name:
             raise ConfigError(None, "perception", f"unknown module '{name}' (one of {', '.join(BUILTIN)} or 'pkg.mod:Class')")
 
 
@@ -250,16 +348,28 @@ def _json_default(o):
     return str(o)
 
 
-def finished_keys(path: Path) -> set[str]:
-    keys = set()
+RERUN_ERRORS = ("infrastructure", "all", "none")
+
+
+def finished_keys(path: Path, rerun_errors: str = "infrastructure") -> set[str]:
+    """Keys of the rows in the file, less the error rows to run again (see the module doc).
+    Malformed lines are skipped with a warning (occnav.report.iter_rows)."""
+    from occnav.report import error_kind, is_error, iter_rows
+
+    if rerun_errors not in RERUN_ERRORS:
+        raise ConfigError(None, "rerun_errors", f"must be one of {', '.join(RERUN_ERRORS)}, got {rerun_errors!r}")
+    last: dict[str, dict] = {}
     if path.exists():
-        with open(path, encoding="utf-8") as fh:
-            for line in fh:
-                try:
-                    keys.add(json.loads(line)["key"])
-                except (json.JSONDecodeError, KeyError, TypeError):
-                    continue
-    return keys
+        for _, row in iter_rows(path):
+            if isinstance(row.get("key"), str):
+                last[row["key"]] = row  # the last row of a key wins, as in the report
+
+    def rerun(row):
+        if not is_error(row) or rerun_errors == "none":
+            return False
+        return rerun_errors == "all" or error_kind(row) == "infrastructure"
+
+    return {k for k, row in last.items() if not rerun(row)}
 
 
 def _repair_tail(path: Path) -> None:
@@ -272,18 +382,23 @@ def _repair_tail(path: Path) -> None:
 
 
 def run_bench(exp: Experiment, out: str | Path = "results/table3", workers: int | None = None,
-              backend: str = "pool", resume: bool = False, report: bool = True, progress: bool = True) -> list[dict]:
-    """Run the sweep; returns the rows produced in this call. Builds the report at the end."""
+              backend: str = "pool", resume: bool = False, report: bool = True, progress: bool = True,
+              rerun_errors: str = "infrastructure") -> list[dict]:
+    """Run the sweep; returns the rows produced in this call. Builds the report at the end.
+    resume: skip the trials already in OUT/trials.jsonl, except the error rows `rerun_errors`
+    names ("infrastructure": a worker died; "all"; "none")."""
+    check_seed(exp.seed, "seed")
+    check_workers(workers)
+    out = check_out_dir(out)
     check_perception(exp)
     check_worlds(exp)
-    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     jsonl = out / "trials.jsonl"
     if resume:
         _repair_tail(jsonl)
     elif jsonl.exists() and jsonl.stat().st_size:
         jsonl.rename(out / f"trials.{time.strftime('%Y%m%d-%H%M%S')}.jsonl.bak")
-    done = finished_keys(jsonl) if resume else set()
+    done = finished_keys(jsonl, rerun_errors) if resume else set()
     tasks = [t for t in make_tasks(exp) if t["key"] not in done]
     preload = sorted({(t["perception"], t["checkpoint"]) for t in tasks})
     workers = min(os.cpu_count() or 1, max(len(tasks), 1)) if workers is None else workers
@@ -321,24 +436,60 @@ def run_bench(exp: Experiment, out: str | Path = "results/table3", workers: int 
 
 
 def _run_pool(tasks, workers, preload, emit) -> None:
+    """Pool passes until every task has a row (see the module doc on dead workers)."""
+    deaths: Counter = Counter()
+    queue = list(tasks)
+    while queue:
+        # suspects go last and alone, so that a second death is charged to the right trial
+        fresh = [t for t in queue if not deaths[t["key"]]]
+        batch, n = (fresh, workers) if fresh else (queue, 1)
+        keys = {t["key"] for t in batch}
+        queue = [t for t in queue if t["key"] not in keys]
+        lost, started = _pool_pass(batch, n, preload, emit)
+        # nothing had started (a worker died loading): every lost trial is charged, so this ends
+        charged = started or {t["key"] for t in lost}
+        for t in lost:
+            deaths[t["key"]] += t["key"] in charged
+            if deaths[t["key"]] >= MAX_WORKER_DEATHS:
+                emit(error_row(t, "infrastructure", f"BrokenProcessPool: the worker process died {deaths[t['key']]} "
+                                                    "times running this trial (killed, out of memory or a crash)"))
+            else:
+                queue.append(t)
+
+
+def _pool_pass(tasks, workers, preload, emit) -> tuple[list[dict], set[str]]:
+    """One pool over `tasks`: emits the rows it gets; returns the tasks lost to a dead worker
+    and the keys of those among them that had started."""
+    marks = Path(tempfile.mkdtemp(prefix="occnav-running-"))
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                             initializer=init_worker, initargs=(preload,))
+                             initializer=init_worker, initargs=(preload, str(marks)))
+    lost: list[dict] = []
     try:
-        pending = {ex.submit(run_task, t): t for t in tasks}
+        pending = {}
+        for i, t in enumerate(tasks):
+            try:
+                pending[ex.submit(_pool_task, t)] = t
+            except BrokenProcessPool:  # it broke while we were still submitting
+                lost += tasks[i:]
+                break
         while pending:
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
                 task = pending.pop(fut)
                 try:
-                    row = fut.result()
-                except Exception as err:  # a worker died (e.g. a segfault in a native library)
-                    row = {k: task[k] for k in ("key", "world", "perception", "seed", "checkpoint", "config_hash")}
-                    row.update(success=False, status="error", error=f"{type(err).__name__}: {err}")
-                emit(row)
+                    emit(fut.result())
+                except BrokenProcessPool:
+                    lost.append(task)
+                except Exception as err:  # the row could not come back (e.g. it does not pickle)
+                    emit(error_row(task, "infrastructure", f"{type(err).__name__}: {err}"))
     except BaseException:
         ex.shutdown(wait=False, cancel_futures=True)
+        shutil.rmtree(marks, ignore_errors=True)
         raise
     ex.shutdown(wait=True)
+    running = {f.read_text(encoding="utf-8") for f in marks.iterdir() if f.suffix != ".tmp"}
+    shutil.rmtree(marks, ignore_errors=True)
+    return lost, running & {t["key"] for t in lost}
 
 
 def _run_ray(tasks, workers, preload, emit) -> None:
@@ -361,9 +512,8 @@ def _run_ray(tasks, workers, preload, emit) -> None:
                 task = refs.pop(ref)
                 try:
                     row = ray.get(ref)
-                except Exception as err:
-                    row = {k: task[k] for k in ("key", "world", "perception", "seed", "checkpoint", "config_hash")}
-                    row.update(success=False, status="error", error=f"{type(err).__name__}: {err}")
+                except Exception as err:  # ray retried a dead worker's task already (max_retries)
+                    row = error_row(task, "infrastructure", f"{type(err).__name__}: {err}")
                 emit(row)
     except BaseException:
         for ref in refs:

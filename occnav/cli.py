@@ -12,7 +12,22 @@ import importlib
 import pkgutil
 import sys
 
-from occnav.errors import OccNavError
+from occnav.errors import OccNavError, error_line
+
+# The error family: one base per package (see occnav/errors.py). The other packages' bases are
+# looked up only once their module is loaded: an error of a package never imported cannot have
+# been raised, and `occnav --help` stays free of torch and OMPL.
+_FAMILY = (("occrwkv.errors", "OccRWKVError"), ("planners.api", "PlannerError"))
+
+
+def library_errors() -> tuple[type[Exception], ...]:
+    """The typed errors the library raises (loaded so far): each is one line and exit 2."""
+    bases = [OccNavError]
+    for module, name in _FAMILY:
+        loaded = sys.modules.get(module)
+        if loaded is not None and hasattr(loaded, name):
+            bases.append(getattr(loaded, name))
+    return tuple(bases)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -39,12 +54,15 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         rc = args.func(args)
-    except OccNavError as err:
-        print(f"occnav {args.command}: error: {err}", file=sys.stderr)
-        return err.exit_code
     except KeyboardInterrupt:
         print(f"occnav {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as err:
+        if not isinstance(err, library_errors()):
+            raise  # a bug: keep the traceback
+        line = error_line(getattr(err, "file", None), getattr(err, "field", None), getattr(err, "message", str(err)))
+        print(f"occnav {args.command}: error: {line}", file=sys.stderr)
+        return int(getattr(err, "exit_code", 2))
     return int(rc or 0)
 
 

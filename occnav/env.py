@@ -1,9 +1,11 @@
 """Gymnasium environment: drive or fly an aerial-ground robot to a goal in a pybullet world.
 
-    env = gymnasium.make("occnav/AerialGroundNav-v0", world="wall-pillars")   # or a path / WorldSpec
+    env = gymnasium.make("occnav/AerialGroundNav-v0", world="wall-pillars:3")   # or a path / WorldSpec
 
-World: a family name (a new world per episode, generated from the reset seed), a world YAML
-path, or a `WorldSpec`. The robot starts at the world's start facing the goal.
+World: "FAMILY:SEED" (one generated world, as everywhere in occnav), a world YAML path, or a
+`WorldSpec` (`occnav.world.resolve.resolve_world`). A bare family name ("wall-pillars", the
+default) generates a new world per episode from the reset seed; passing one explicitly is
+deprecated (a DeprecationWarning) but kept. The robot starts at the world's start facing the goal.
 
 Observation (Dict):
 - `occupancy` uint8 [32, 32, 8]: the current LiDAR scan (16 beams, 1 deg azimuth) binned into a
@@ -17,6 +19,8 @@ Action: Box [-1, 1]^5 float32: forward, left, up velocity (scaled by the current
 limits: drive speed, fly speed, climb rate), yaw rate (scaled by the yaw-rate limit) and mode:
 > 0 asks for flight (a take-off from the ground), <= 0 for the ground (in the air the robot
 descends at the climb rate and lands). While driving, left and up are ignored (unicycle).
+Out-of-range actions are clipped to [-1, 1]; a NaN or infinite entry is a ValueError (clipping
+would keep the NaN and turn the robot's state into NaN until the next reset).
 Each step lasts `step_s` (0.1 s) of sim time in controller steps of `dt_s` (0.05 s).
 Reward: progress toward the goal (m) - `energy_weight` x energy used in the step (J) -
 `collision_penalty` on a collision. Terminated at the goal (within `goal_tolerance_m`,
@@ -27,6 +31,7 @@ All randomness (world generation, LiDAR noise) comes from `self.np_random`.
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import gymnasium as gym
@@ -36,11 +41,13 @@ from gymnasium import spaces
 
 from occnav.lidar import VLP16, Lidar, LidarConfig
 from occnav.robot import Robot, RobotConfig, load_robot_config
+from occnav import ENV_ID  # noqa: F401  (the id, re-exported here)
 from occnav.world.build import build_world
 from occnav.world.generate import FAMILIES, generate
-from occnav.world.spec import WorldSpec, load_world
+from occnav.world.resolve import resolve_world
+from occnav.world.spec import WorldSpec
 
-ENV_ID = "occnav/AerialGroundNav-v0"
+DEFAULT_FAMILY = "wall-pillars"
 OBS_SHAPE = (32, 32, 8)
 OBS_VOXEL_M = 0.4
 OBS_ORIGIN = np.array([-6.4, -6.4, -0.2])
@@ -51,7 +58,7 @@ GOAL_LIMIT = 1000.0
 class AerialGroundNavEnv(gym.Env):
     metadata = {"render_modes": [], "render_fps": 10}
 
-    def __init__(self, world: str | Path | WorldSpec = "wall-pillars", render_mode: str | None = None,
+    def __init__(self, world: str | Path | WorldSpec | None = None, render_mode: str | None = None,
                  robot_config: RobotConfig | None = None, lidar: LidarConfig | None = None,
                  step_s: float = 0.1, dt_s: float = 0.05, max_time_s: float = 120.0,
                  energy_weight: float = 1e-3, collision_penalty: float = 10.0, goal_tolerance_m: float = 0.5):
@@ -79,11 +86,14 @@ class AerialGroundNavEnv(gym.Env):
 
     @staticmethod
     def _resolve_world(world):
-        if isinstance(world, WorldSpec):
-            return None, world
+        """(family to generate per episode, or None; the fixed spec, or None)."""
+        if world is None:  # the default: a new wall-pillars world per episode
+            return DEFAULT_FAMILY, None
         if isinstance(world, str) and world in FAMILIES:
+            warnings.warn(f"world={world!r} (a bare family, a new world per episode) is deprecated: pass "
+                          f"'{world}:SEED' for one world", DeprecationWarning, stacklevel=3)
             return world, None
-        return None, load_world(world)
+        return None, resolve_world(world)
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -104,7 +114,10 @@ class AerialGroundNavEnv(gym.Env):
         return self._observe(), self._info()
 
     def step(self, action):
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(5), -1.0, 1.0)
+        a = np.asarray(action, dtype=np.float64).reshape(5)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {a.tolist()} (NaN or inf would corrupt the robot state)")
+        a = np.clip(a, -1.0, 1.0)
         cfg, s = self.robot_config, self.robot.state
         fly = bool(a[4] > 0)
         airborne_next = fly or s.airborne

@@ -7,6 +7,7 @@ about world z and translated to (x, y, z).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,10 +50,11 @@ KITTI_GRID = GridSpec(lims=((0.0, 51.2), (-25.6, 25.6), (-2.0, 4.4)), voxel_m=0.
 
 def pose_matrix(x: float, y: float, z: float, yaw: float) -> np.ndarray:
     """4x4 world <- frame transform of a gravity-aligned frame."""
-    c, s = np.cos(yaw), np.sin(yaw)
+    c, s = math.cos(yaw), math.sin(yaw)   # libm, not numpy's SIMD: see occnav.rays
     return np.array([[c, -s, 0, x], [s, c, 0, y], [0, 0, 1, z], [0, 0, 0, 1]], dtype=np.float64)
 
 
 def transform_points(T: np.ndarray, xyz: np.ndarray) -> np.ndarray:
-    xyz = np.asarray(xyz, dtype=np.float64)[:, :3]
-    return xyz @ T[:3, :3].T + T[:3, 3]
+    from occnav.rays import rotate_rows
+
+    return rotate_rows(np.asarray(xyz, dtype=np.float64)[:, :3], T) + T[:3, 3]

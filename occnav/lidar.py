@@ -17,6 +17,7 @@ speeds a batch 1.3-1.8x with 2 threads (use 1 inside a process pool).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from itertools import chain
 from operator import itemgetter
@@ -26,6 +27,7 @@ import pybullet as p
 
 from occnav.errors import ConfigError
 from occnav.grid import pose_matrix, transform_points
+from occnav.rays import libm, ray_box, rotate_rows, row_dot
 
 MAX_RAYS_PER_BATCH = 16383
 _ID, _FRAC, _NORMAL = itemgetter(0), itemgetter(2), itemgetter(4)  # fields of a rayTestBatch result
@@ -78,7 +80,7 @@ class LidarConfig:
     def sensor_pose(self, x: float, y: float, z: float, yaw: float) -> np.ndarray:
         """world <- sensor for a robot whose bottom centre is at (x, y, z) with heading yaw."""
         T = pose_matrix(x, y, z, yaw)
-        T[:3, 3] = T[:3, 3] + T[:3, :3] @ np.asarray(self.mount, dtype=np.float64)
+        T[:3, 3] = T[:3, 3] + rotate_rows(np.asarray(self.mount, dtype=np.float64)[None], T)[0]
         return T
 
 
@@ -94,7 +96,8 @@ def ray_directions(config: LidarConfig) -> np.ndarray:
     elev = np.deg2rad(np.linspace(config.vfov[0], config.vfov[1], config.beams))
     azim = np.arange(config.h_res) * (2.0 * np.pi / config.h_res)
     el, az = np.meshgrid(elev, azim, indexing="ij")
-    d = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+    cos_el, cos_az = libm(math.cos, el), libm(math.cos, az)   # libm: the same bits on any CPU
+    d = np.stack([cos_el * cos_az, cos_el * libm(math.sin, az), libm(math.sin, el)], axis=-1)
     return d.reshape(-1, 3)
 
 
@@ -136,7 +139,7 @@ class Lidar:
              body_class: dict[int, int], exclude_ids=()) -> Scan:
         cfg = self.config
         T = np.asarray(sensor_pose_4x4, dtype=np.float64)
-        dirs_w = self.directions @ T[:3, :3].T
+        dirs_w = rotate_rows(self.directions, T)
         origin = T[:3, 3]
         # Bullet narrow-phases every box a ray's AABB path crosses, closest hit or not, so
         # rays are cut where they leave the scene's bounding box and rays that cannot meet
@@ -166,8 +169,8 @@ class Lidar:
         if cfg.range_noise_std_m > 0:
             r = np.clip(r + rng.normal(0.0, cfg.range_noise_std_m, size=r.shape), cfg.min_range_m, cfg.max_range_m)
         d = self.directions[keep_hit]
-        cos_inc = np.abs(np.einsum("ij,ij->i", dirs_w[keep_hit], normals[keep_hit]))
-        intensity = np.clip(cos_inc, 0.0, 1.0) * np.exp(-ATTENUATION_PER_M * r)
+        cos_inc = np.abs(row_dot(dirs_w[keep_hit], normals[keep_hit]))
+        intensity = np.clip(cos_inc, 0.0, 1.0) * libm(math.exp, -ATTENUATION_PER_M * r)
         points = np.concatenate([d * r[:, None], intensity[:, None]], axis=1).astype(np.float32)
 
         hit_ids = ids[keep_hit]
@@ -248,17 +251,7 @@ def _exit_range(origin: np.ndarray, dirs: np.ndarray, aabb, min_m: float, max_m:
     lo, hi = aabb
     if not np.all(lo <= hi):  # no bodies
         return np.full(len(dirs), min_m)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / dirs
-        t1 = (lo - origin) * inv
-        t2 = (hi - origin) * inv
-    # a zero direction component inside the slab gives nan: no limit on that axis
-    inside = (origin >= lo) & (origin <= hi)
-    near = np.where(np.isnan(t1) | np.isnan(t2), -np.inf, np.minimum(t1, t2))
-    far = np.where(np.isnan(t1) | np.isnan(t2), np.inf, np.maximum(t1, t2))
-    parallel_out = (dirs == 0) & ~inside
-    far = np.where(parallel_out, -np.inf, far)
-    t_enter = near.max(axis=1)
-    t_exit = np.minimum(far.min(axis=1), max_m)
+    t_enter, t_exit = ray_box(origin, dirs, lo, hi)
+    t_exit = np.minimum(t_exit, max_m)
     usable = t_exit > np.maximum(t_enter, min_m)
     return np.where(usable, t_exit, min_m)

@@ -50,12 +50,14 @@ occupied (and ground) voxel of the world map into the local grid.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
+from occnav.configio import check_types, load_dataclass
 from occnav.errors import ConfigError
 from occnav.grid import NAV_GRID, GridSpec, pose_matrix, transform_points
+from occnav.rays import ray_box, rotate_rows
 from occrwkv.data.labels import CLASS_ID
 from planners.api import FREE, OCCUPIED, UNKNOWN
 
@@ -83,6 +85,7 @@ class MapConfig:
     input_mode: str = "scan"         # "scan" (single scan, as in training) or "accumulated"
 
     def __post_init__(self):
+        check_types(self, "map")
         if self.prediction_policy not in ("replace", "window", "accumulate"):
             raise ConfigError(None, "map.prediction_policy",
                               f"must be replace, window or accumulate, got {self.prediction_policy!r}")
@@ -96,20 +99,9 @@ class MapConfig:
             raise ConfigError(None, "map.voxel_m", "voxel_m must be > 0 and step_fraction in (0, 1]")
 
     @classmethod
-    def from_dict(cls, data: dict | None, file: str | None = None) -> "MapConfig":
-        data = dict(data or {})
-        known = {f.name for f in fields(cls)}
-        for key in data:
-            if key not in known:
-                raise ConfigError(file, f"map.{key}", "unknown field")
-        if "predicted_exclude_classes" in data:
-            data["predicted_exclude_classes"] = tuple(int(c) for c in data["predicted_exclude_classes"])
-        try:
-            return cls(**data)
-        except ConfigError as err:
-            raise ConfigError(file, err.field, err.message) from None
-        except TypeError as err:
-            raise ConfigError(file, "map", str(err)) from None
+    def from_dict(cls, data: dict | None, file: str | None = None, prefix: str = "map") -> "MapConfig":
+        """From a YAML mapping: unknown fields and wrong types name `prefix.field` and the file."""
+        return load_dataclass(cls, data, file, prefix)
 
 
 def grid_pose_of(sensor_pose: np.ndarray) -> tuple[float, float, float, float]:
@@ -157,12 +149,7 @@ class VoxelMap:
 
     def _ray_exit_t(self, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
         """Distance along each unit ray until it leaves the map box (slab method)."""
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = 1.0 / dirs
-            t_lo = (self._box_lo - origin) * inv
-            t_hi = (self._box_hi - origin) * inv
-        t_far = np.nanmin(np.maximum(t_lo, t_hi), axis=1)
-        return np.maximum(t_far, 0.0)
+        return np.maximum(ray_box(origin, dirs, self._box_lo, self._box_hi)[1], 0.0)
 
     def _traversed(self, origin: np.ndarray, dirs: np.ndarray, lengths: np.ndarray) -> np.ndarray:
         """Flat indices of voxels sampled along rays origin + t * dirs, 0 < t < length."""
@@ -202,7 +189,7 @@ class VoxelMap:
         hits_w = transform_points(T, pts_s)
         rng = np.linalg.norm(pts_s, axis=1)
         ok = rng > 1e-6
-        dirs = (pts_s[ok] / rng[ok, None]) @ T[:3, :3].T
+        dirs = rotate_rows(pts_s[ok] / rng[ok, None], T)
         lengths = np.minimum(rng[ok], self._ray_exit_t(origin, dirs))
         if c.free_range_m is not None:
             lengths = np.minimum(lengths, c.free_range_m)
@@ -212,7 +199,7 @@ class VoxelMap:
         free_parts = [self._traversed(origin, dirs[off::k], np.maximum(lengths[off::k] - 0.5 * c.voxel_m, 0.0))]
         miss = np.asarray(getattr(scan, "miss_dirs", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)[off::k]
         if c.carve_misses and len(miss):
-            mdirs = miss @ T[:3, :3].T
+            mdirs = rotate_rows(miss, T)
             mlen = np.minimum(float(scan.max_range_m), self._ray_exit_t(origin, mdirs))
             if c.free_range_m is not None:
                 mlen = np.minimum(mlen, c.free_range_m)
@@ -282,21 +269,39 @@ class VoxelMap:
         out[i0:i1, j0:j1] = (u >= lx0) & (u < lx1) & (w >= ly0) & (w < ly1)
         return out
 
-    def clear_prediction(self) -> None:
-        self.predicted[:] = False
+    def clear_predicted_near(self, xy, radius_m: float) -> None:
+        """Drop predicted voxels whose column centre lies within `radius_m` (horizontally) of
+        `xy`: where the robot stands and the goal, which a prediction must never cover."""
+        if radius_m <= 0:
+            return
+        g, v = self.grid, self.config.voxel_m
+        xy = np.asarray(xy, dtype=np.float64)[:2]
+        lo = np.maximum(np.floor((xy - radius_m - g.origin[:2]) / v).astype(int), 0)
+        hi = np.minimum(np.ceil((xy + radius_m - g.origin[:2]) / v).astype(int), self.dims[:2])
+        if np.any(hi <= lo):
+            return
+        xs = g.origin[0] + (np.arange(lo[0], hi[0]) + 0.5) * v
+        ys = g.origin[1] + (np.arange(lo[1], hi[1]) + 0.5) * v
+        near = (xs[:, None] - xy[0]) ** 2 + (ys[None, :] - xy[1]) ** 2 < radius_m ** 2
+        self.predicted[lo[0]:hi[0], lo[1]:hi[1], :] &= ~near[:, :, None]
 
     # ---- outputs --------------------------------------------------------------------
-    def planner_grid(self, unknown_policy: str = "keep") -> tuple[np.ndarray, tuple[float, float, float], float]:
+    def predicted_obstacles(self) -> np.ndarray:
+        """bool [X,Y,Z]: the predicted voxels the planner's map takes as obstacles."""
+        return self.predicted & ~self.observed if self.config.observed_wins else self.predicted
+
+    def planner_grid(self, unknown_policy: str = "keep",
+                     with_predictions: bool = True) -> tuple[np.ndarray, tuple[float, float, float], float]:
         """int8 [X,Y,Z] FREE/OCCUPIED/UNKNOWN for `planners.PlanRequest`, its origin and voxel_m.
 
         `unknown_policy`: "keep" leaves UNKNOWN for the planner's own policy; "free" or
-        "occupied" resolve it here.
+        "occupied" resolve it here. `with_predictions=False`: the observed map alone.
         """
         g = np.full(self.dims, UNKNOWN, dtype=np.int8)
         g[self.observed] = FREE
         g[self.occupied] = OCCUPIED
-        pred = self.predicted & ~self.observed if self.config.observed_wins else self.predicted
-        g[pred] = OCCUPIED
+        if with_predictions:
+            g[self.predicted_obstacles()] = OCCUPIED
         if unknown_policy == "free":
             g[g == UNKNOWN] = FREE
         elif unknown_policy == "occupied":

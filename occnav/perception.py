@@ -7,11 +7,13 @@ Protocol (duck-typed; subclass `PerceptionModule` for the defaults):
         footprint frame at `pose` = (x, y, 0, yaw)); points_grid: [N,4] float32 grid frame.
     grid: GridSpec                      the local grid the module works in (NAV_GRID)
 
-Modules by name: `none` (what was observed, nothing more), `sconet`, `occrwkv` (the shipped
-checkpoints under occrwkv/weights/ or an explicit checkpoint), `oracle` (the ground truth
-voxelized from the world spec: the upper bound). A user's own module is named by import path
-"package.module:ClassName" (constructed with keyword `checkpoint=` when it accepts it).
-Modules are cached per process (`get_module`), so a worker loads a network once.
+Modules by name, all in one registry (`REGISTRY`: name, factory, default checkpoint):
+`none` (what was observed, nothing more), `sconet`, `occrwkv` (the shipped checkpoints under
+occrwkv/weights/ or an explicit checkpoint), `oracle` (the ground truth voxelized from the world
+spec: the upper bound). A registered name takes parameters after a colon,
+`oracle:recall=0.5,fp=0.02` (the degraded oracle, `DegradedOracle`). A user's own module is
+named by import path "package.module:ClassName" (constructed with keyword `checkpoint=` when it
+accepts it). Modules are cached per process (`get_module`), so a worker loads a network once.
 """
 from __future__ import annotations
 
@@ -26,7 +28,29 @@ from occnav.errors import ConfigError
 from occnav.grid import NAV_GRID, GridSpec
 
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "occrwkv" / "weights"
-SHIPPED_CHECKPOINTS = {"occrwkv": WEIGHTS_DIR / "occrwkv_nav.pt", "sconet": WEIGHTS_DIR / "sconet_nav.pt"}
+# The fusion threshold of each shipped checkpoint, chosen on validation frames by
+# `occnav eval --choose-threshold` (never on benchmark worlds).
+FUSION_FILE = WEIGHTS_DIR / "fusion.yaml"
+
+
+def fusion_threshold(checkpoint: Path) -> float | None:
+    """The recorded p(occupied) threshold of a shipped checkpoint (None: none recorded)."""
+    import yaml
+
+    if checkpoint.resolve().parent != WEIGHTS_DIR.resolve() or not FUSION_FILE.is_file():
+        return None
+    entry = (yaml.safe_load(FUSION_FILE.read_text()) or {}).get(checkpoint.name)
+    return None if not entry else float(entry["p_occupied_min"])
+
+
+def record_fusion_threshold(name: str, row: dict, chosen_on: str) -> None:
+    import yaml
+
+    data = (yaml.safe_load(FUSION_FILE.read_text()) or {}) if FUSION_FILE.is_file() else {}
+    data[name] = {"p_occupied_min": float(row["threshold"]), "chosen_on": chosen_on,
+                  "criterion": "best F0.5 of the obstacle voxels added to the scan (occrwkv.fusion)",
+                  "precision": round(float(row["precision"]), 4), "recall": round(float(row["recall"]), 4)}
+    FUSION_FILE.write_text(yaml.safe_dump(data, sort_keys=True))
 
 
 @dataclass
@@ -77,6 +101,68 @@ class OraclePerception(PerceptionModule):
         return Completion(labels=voxelize(self._spec, self.grid, tuple(pose)))
 
 
+class DegradedOracle(OraclePerception):
+    """The ground truth with a given recall and false-positive rate: how good must completion
+    be before it pays off in navigation? Of the occupied truth voxels a fraction `recall` is
+    kept, and a fraction `fp` of the empty ones is marked occupied (class `fp_class`).
+
+    Which voxels are dropped or added is a fixed function of the world voxel (a seeded uniform
+    field over the world's voxels), not redrawn per call, so that the same place looks the same
+    from every pose, as a network's mistakes mostly do, and a trial stays deterministic. At
+    recall 1, fp 0 it is the oracle; at recall 0, fp 0 it predicts nothing (= `none`).
+    """
+
+    def __init__(self, recall: float = 1.0, fp: float = 0.0, seed: int = 0, fp_class: str = "building"):
+        super().__init__()
+        from occrwkv.data.labels import CLASS_ID
+
+        for name, v in (("recall", recall), ("fp", fp)):
+            if not 0.0 <= v <= 1.0:
+                raise ConfigError(None, "perception", f"oracle {name} must be in [0, 1], got {v}")
+        if fp_class not in CLASS_ID:
+            raise ConfigError(None, "perception", f"oracle fp_class: unknown class {fp_class!r}")
+        self.recall, self.fp, self.seed, self.fp_id = float(recall), float(fp), int(seed), CLASS_ID[fp_class]
+        self.name = f"oracle:recall={recall:g},fp={fp:g}"
+        self._field = None
+
+    def reset(self, world_spec) -> None:
+        super().reset(world_spec)
+        self._field = None
+
+    def _uniform(self, idx: np.ndarray) -> np.ndarray:
+        """A uniform number in [0, 1) per world voxel index [N, 3], the same on every call."""
+        # a hash of the integer voxel coordinates (splitmix64's finaliser): no world-sized table
+        k = (idx[:, 0].astype(np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+             ^ idx[:, 1].astype(np.uint64) * np.uint64(0xBF58476D1CE4E5B9)
+             ^ idx[:, 2].astype(np.uint64) * np.uint64(0x94D049BB133111EB)
+             ^ np.uint64(self.seed) * np.uint64(0xD6E8FEB86659FD93))
+        k ^= k >> np.uint64(30)
+        k *= np.uint64(0xBF58476D1CE4E5B9)
+        k ^= k >> np.uint64(27)
+        k *= np.uint64(0x94D049BB133111EB)
+        k ^= k >> np.uint64(31)
+        return (k >> np.uint64(11)).astype(np.float64) / float(1 << 53)
+
+    def complete(self, scan, local_occupancy, points_grid, pose) -> Completion:
+        from occnav.grid import pose_matrix, transform_points
+
+        truth = super().complete(scan, local_occupancy, points_grid, pose).labels
+        if self.recall >= 1.0 and self.fp <= 0.0:
+            return Completion(labels=truth)
+        g = self.grid
+        centres = g.centers().reshape(-1, 3)
+        world = transform_points(pose_matrix(*pose), centres)
+        u = self._uniform(np.floor(world / g.voxel_m).astype(np.int64)).reshape(g.dims)
+        out = np.where((truth > 0) & (u < self.recall), truth, 0).astype(np.uint8)
+        # a second, independent draw for the false positives (u is reused for the kept truth)
+        v = self._uniform(np.floor(world / g.voxel_m).astype(np.int64) + np.array([7919, 104729, 1299709])
+                          ).reshape(g.dims)
+        add = (truth == 0) & (v < self.fp)
+        add[:, :, 0] = False       # the ground layer: a false positive there is not an obstacle
+        out[add] = self.fp_id
+        return Completion(labels=out)
+
+
 class NetworkPerception(PerceptionModule):
     """A trained `occrwkv` model (OccRWKV or SCONet); loaded once, run on the CPU."""
 
@@ -87,7 +173,7 @@ class NetworkPerception(PerceptionModule):
         # The map only takes labels; the 20-class softmax over every voxel costs ~20-30 % of a
         # nav frame, so trials skip it unless a caller asks for probabilities.
         self.with_probs = with_probs
-        path = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS[name]
+        path = Path(checkpoint) if checkpoint else REGISTRY[name].checkpoint
         if not path.is_file():
             raise ConfigError(str(path), "checkpoint", f"no checkpoint for perception '{name}' (train one or pass --checkpoint)")
         from occrwkv.checkpoint import CheckpointError
@@ -105,6 +191,8 @@ class NetworkPerception(PerceptionModule):
         if hasattr(self.model, "eval"):
             self.model.eval()
         self.grid = model_grid(self.model)
+        # the trial gates predicted voxels by p(occupied) >= this (occnav.trial.perceiving)
+        self.confidence_threshold = fusion_threshold(path)
 
     def complete(self, scan, local_occupancy, points_grid, pose) -> Completion:
         import torch
@@ -124,22 +212,82 @@ def model_grid(model) -> GridSpec:
     return GridSpec(lims=lims, voxel_m=(lims[0][1] - lims[0][0]) / int(sizes[0]))
 
 
-BUILTIN = ("none", "sconet", "occrwkv", "oracle")
+@dataclass(frozen=True)
+class Registered:
+    """A module the benchmark knows by name."""
+
+    factory: object                   # callable(checkpoint, **params) -> PerceptionModule
+    checkpoint: Path | None = None    # its default checkpoint; None: it takes none
+    params: tuple[str, ...] = ()      # parameters `name:key=value,...` may set
+
+
+def _network(name):
+    return lambda checkpoint=None: NetworkPerception(name, checkpoint)
+
+
+REGISTRY: dict[str, Registered] = {
+    "none": Registered(lambda checkpoint=None: NoPerception()),
+    "sconet": Registered(_network("sconet"), WEIGHTS_DIR / "sconet_nav.pt"),
+    "occrwkv": Registered(_network("occrwkv"), WEIGHTS_DIR / "occrwkv_nav.pt"),
+    "oracle": Registered(lambda checkpoint=None, **kw: DegradedOracle(**kw) if kw else OraclePerception(),
+                         params=("recall", "fp", "seed", "fp_class")),
+}
+BUILTIN = tuple(REGISTRY)
+SHIPPED_CHECKPOINTS = {n: r.checkpoint for n, r in REGISTRY.items() if r.checkpoint is not None}
+
+
+def parse_name(name: str) -> tuple[str, dict]:
+    """("oracle", {"recall": 0.5, "fp": 0.02}) for "oracle:recall=0.5,fp=0.02"; a user's
+    "pkg.mod:Class" (no registered name before the colon) comes back whole, without params."""
+    base, sep, rest = name.partition(":")
+    if not sep or base not in REGISTRY:
+        return name, {}
+    allowed = REGISTRY[base].params
+    params = {}
+    for item in filter(None, (x.strip() for x in rest.split(","))):
+        key, eq, value = item.partition("=")
+        if not eq or key not in allowed:
+            raise ConfigError(None, "perception", f"'{name}': {item!r} is not one of "
+                                                  f"{', '.join(k + '=VALUE' for k in allowed) or 'no parameters'}")
+        try:
+            params[key] = value if key == "fp_class" else (int(value) if key == "seed" else float(value))
+        except ValueError:
+            raise ConfigError(None, "perception", f"'{name}': {key} must be a number, got {value!r}") from None
+    return base, params
+
+
+def check_checkpoint(name: str, checkpoint, field: str = "--checkpoint") -> None:
+    """A checkpoint given to a module that takes none would be ignored silently: an error."""
+    if not checkpoint:
+        return
+    base, _ = parse_name(name)
+    if base in REGISTRY:
+        if REGISTRY[base].checkpoint is None:
+            raise ConfigError(None, field, f"perception '{name}' has no checkpoint (got {checkpoint})")
+        return
+    if "checkpoint" not in inspect.signature(_import_class(name)).parameters:
+        raise ConfigError(None, field, f"perception '{name}' takes no checkpoint= argument (got {checkpoint})")
+
+
+def default_checkpoint(name: str) -> Path | None:
+    base, _ = parse_name(name)
+    return REGISTRY[base].checkpoint if base in REGISTRY else None
+
+
+def _import_class(name: str):
+    mod_name, _, cls_name = name.partition(":")
+    try:
+        return getattr(importlib.import_module(mod_name), cls_name)
+    except (ImportError, AttributeError, ValueError) as err:
+        raise ConfigError(None, "perception", f"cannot import '{name}': {err}") from None
 
 
 def make_module(name: str, checkpoint: str | None = None) -> PerceptionModule:
-    if name == "none":
-        return NoPerception()
-    if name == "oracle":
-        return OraclePerception()
-    if name in ("sconet", "occrwkv"):
-        return NetworkPerception(name, checkpoint)
+    base, params = parse_name(name)
+    if base in REGISTRY:
+        return REGISTRY[base].factory(checkpoint, **params)
     if ":" in name:
-        mod_name, _, cls_name = name.partition(":")
-        try:
-            cls = getattr(importlib.import_module(mod_name), cls_name)
-        except (ImportError, AttributeError) as err:
-            raise ConfigError(None, "perception", f"cannot import '{name}': {err}") from None
+        cls = _import_class(name)
         accepts_ckpt = "checkpoint" in inspect.signature(cls).parameters
         return cls(checkpoint=checkpoint) if accepts_ckpt else cls()
     raise ConfigError(None, "perception", f"unknown module '{name}' (one of {', '.join(BUILTIN)} or 'pkg.mod:Class')")

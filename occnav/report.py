@@ -8,19 +8,30 @@ Statistics (documented choices):
 - Paired ratios to `none`: over the (world, seed) pairs where both the module and `none`
   succeeded, the ratio of means sum(x_module) / sum(x_none), with a 95% percentile interval
   from a paired bootstrap (the pairs are resampled together; 2000 resamples, fixed seed 0).
+- Common pairs (bars.png, `n_common_pairs`, `*_ratio_common*`): the same paired ratios to
+  `none`, but over only the (world, seed) pairs that EVERY module finished successfully,
+  overall and per world, so all modules are compared on the same runs; each module's success
+  rate (over all its trials, and per world) is drawn beside them.
 - SPL-style energy efficiency (`spl_energy`) per trial, against the oracle run of the same
   (world, seed): success * E_oracle / max(E, E_oracle); trials whose oracle run is missing or
   failed are left out. Mean with a t-interval.
 - Gap closed in movement time: (T_none - T_module) / (T_none - T_oracle) as a ratio of sums
   over the (world, seed) triples where none, the module and the oracle all succeeded.
-Rows with the same `key` are deduplicated (the last one wins); a line that does not parse
-(for example one cut short by a crash) is skipped.
+- Error rows (`status: "error"`: the trial raised, or its worker died) are no navigation
+  outcome: they are left out of `n`, the success rate, the means and the ratios, and counted
+  in `n_errors` (the table's last column, and a line under it). In SPL-E a trial that raised
+  still scores 0 (a module that crashes must not look better for it), while an
+  infrastructure error (`error_kind: "infrastructure"`, a dead worker) counts nowhere.
+Rows with the same `key` are deduplicated (the last one wins). A line that is not a row (not
+JSON, cut short by a crash, `null`, a list, a field of the wrong type) is skipped with a
+warning on stderr naming its line number.
 """
 from __future__ import annotations
 
 import csv
 import json
 import math
+import sys
 from collections import defaultdict
 from pathlib import Path
 
@@ -34,27 +45,84 @@ SUMMARY_FIELDS = (
     "fly_fraction_mean", "fly_fraction_ci_lo", "fly_fraction_ci_hi", "path_length_mean_m",
     "path_length_ci_lo_m", "path_length_ci_hi_m",
     "n_pairs", "time_ratio", "time_ratio_lo", "time_ratio_hi", "energy_ratio", "energy_ratio_lo", "energy_ratio_hi",
-    "spl_energy_mean", "spl_energy_ci_lo", "spl_energy_ci_hi", "time_gap_closed", "n_errors",
+    "spl_energy_mean", "spl_energy_ci_lo", "spl_energy_ci_hi", "time_gap_closed", "energy_gap_closed", "n_errors",
+    "n_infrastructure_errors",
+    "n_common_pairs", "n_world_seed_pairs", "time_ratio_common", "time_ratio_common_lo", "time_ratio_common_hi",
+    "energy_ratio_common", "energy_ratio_common_lo", "energy_ratio_common_hi",
 )
 
 
-def load_rows(path: str | Path) -> list[dict]:
-    rows: dict[str, dict] = {}
-    anon: list[dict] = []
+NUMBER_FIELDS = ("movement_time_s", "energy_j", "fly_fraction", "path_length_m", "wall_time_s")
+TEXT_FIELDS = ("key", "world", "perception", "status", "error_kind")
+
+
+def _warn(message: str) -> None:
+    print(f"occnav: warning: {message}", file=sys.stderr)
+
+
+def row_problem(row) -> str | None:
+    """Why a parsed JSON line is not a usable row (None: it is one). Checks the fields the
+    report and `bench --resume` compute with."""
+    if not isinstance(row, dict):
+        what = {type(None): "null", list: "a list", str: "a string", bool: "a boolean"}.get(type(row), "a number")
+        return f"{what}, not a row object"
+    for name in TEXT_FIELDS:
+        if name in row and not isinstance(row[name], str):
+            return f"{name} is {row[name]!r}, not a string"
+    for name in NUMBER_FIELDS:
+        v = row.get(name)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            return f"{name} is {v!r}, not a number"
+    if "success" in row and not isinstance(row["success"], bool):
+        return f"success is {row['success']!r}, not true or false"
+    if "seed" in row and row["seed"] is not None and (isinstance(row["seed"], bool) or not isinstance(row["seed"], int)):
+        return f"seed is {row['seed']!r}, not an integer"
+    if row.get("trajectory") is not None and not isinstance(row["trajectory"], list):
+        return "trajectory is not a list"
+    return None
+
+
+def iter_rows(path: str | Path, warn=_warn):
+    """(line number, row) of each usable line; every other non-blank line gets a warning."""
     with open(path, encoding="utf-8") as fh:
-        for line in fh:
+        for lineno, line in enumerate(fh, 1):
             line = line.strip()
             if not line:
                 continue
             try:
                 row = json.loads(line)
-            except json.JSONDecodeError:
+            except json.JSONDecodeError as err:
+                warn(f"{path}:{lineno}: skipped, not valid JSON (cut short by a crash?): {err.msg}")
                 continue
-            if "key" in row:
-                rows[row["key"]] = row
-            else:
-                anon.append(row)
+            problem = row_problem(row)
+            if problem:
+                warn(f"{path}:{lineno}: skipped, {problem}")
+                continue
+            yield lineno, row
+
+
+def load_rows(path: str | Path) -> list[dict]:
+    rows: dict[str, dict] = {}
+    anon: list[dict] = []
+    for _, row in iter_rows(path):
+        if row.get("key") is not None:
+            rows[row["key"]] = row
+        else:
+            anon.append(row)
     return list(rows.values()) + anon
+
+
+def is_error(row: dict) -> bool:
+    return row.get("status") == "error"
+
+
+def error_kind(row: dict) -> str:
+    """"trial" or "infrastructure"; rows written before `error_kind` existed are told apart by
+    the dead pool's message."""
+    kind = row.get("error_kind")
+    if kind:
+        return kind
+    return "infrastructure" if str(row.get("error") or "").startswith("BrokenProcessPool") else "trial"
 
 
 def t_interval(values) -> tuple[float, float, float]:
@@ -100,7 +168,7 @@ def add_spl_energy(rows: list[dict]) -> None:
     oracle = {_pair_key(r): r for r in rows if r.get("perception") == "oracle" and r.get("success")}
     for r in rows:
         o = oracle.get(_pair_key(r))
-        if o is None:
+        if o is None or (is_error(r) and error_kind(r) == "infrastructure"):  # no outcome to score
             r["spl_energy"] = None
             continue
         if not r.get("success"):  # a failed or errored trial (energy None) scores 0, not "missing"
@@ -123,11 +191,13 @@ def summarize(rows: list[dict]) -> list[dict]:
     orac = {_pair_key(r): r for r in by_mod.get("oracle", []) if ok(r)}
     out = []
     for mod in _module_order(by_mod):
-        rs = by_mod[mod]
+        every = by_mod[mod]
+        rs = [r for r in every if not is_error(r)]  # the trials with a navigation outcome
         succ = [r for r in rs if ok(r)]
-        s = {"perception": mod, "planner": ",".join(sorted({str(r.get("planner", "")) for r in rs})),
+        s = {"perception": mod, "planner": ",".join(sorted({str(r.get("planner", "")) for r in every})),
              "n": len(rs), "n_success": len(succ), "success_rate": len(succ) / len(rs) if rs else math.nan,
-             "n_errors": sum(1 for r in rs if r.get("error"))}
+             "n_errors": len(every) - len(rs),
+             "n_infrastructure_errors": sum(1 for r in every if is_error(r) and error_kind(r) == "infrastructure")}
         for name, field in (("time", "movement_time_s"), ("energy", "energy_j"),
                             ("fly_fraction", "fly_fraction"), ("path_length", "path_length_m")):
             unit = {"time": "_s", "energy": "_j", "path_length": "_m"}.get(name, "")
@@ -138,14 +208,77 @@ def summarize(rows: list[dict]) -> list[dict]:
         for name, field in (("time", "movement_time_s"), ("energy", "energy_j")):
             s[f"{name}_ratio"], s[f"{name}_ratio_lo"], s[f"{name}_ratio_hi"] = paired_ratio(
                 [p[field] for p, _ in pairs], [q[field] for _, q in pairs])
-        m, lo, hi = t_interval([r.get("spl_energy") for r in rs])
+        m, lo, hi = t_interval([r.get("spl_energy") for r in every])
         s["spl_energy_mean"], s["spl_energy_ci_lo"], s["spl_energy_ci_hi"] = m, lo, hi
         trip = [(p, q, orac[_pair_key(p)]) for p, q in pairs if _pair_key(p) in orac]
-        gap = sum(q["movement_time_s"] - o["movement_time_s"] for _, q, o in trip)
-        s["time_gap_closed"] = (sum(q["movement_time_s"] - p["movement_time_s"] for p, q, _ in trip) / gap
-                                if trip and gap > 0 else math.nan)
+        for name, field in (("time", "movement_time_s"), ("energy", "energy_j")):
+            # the share of the none -> oracle gap this module closes, over the triples all three finished
+            gap = sum(q[field] - o[field] for _, q, o in trip)
+            s[f"{name}_gap_closed"] = (sum(q[field] - p[field] for p, q, _ in trip) / gap
+                                       if trip and gap > 0 else math.nan)
         out.append(s)
+    add_common_ratios(rows, out)
     return out
+
+
+def common_pairs(rows: list[dict]) -> list[tuple]:
+    """The (world, seed) pairs that every module of the rows finished successfully (a pair
+    where one module failed, raised or has no row is left out)."""
+    done: dict[tuple, set] = defaultdict(set)
+    mods = set()
+    for r in rows:
+        mods.add(r.get("perception", "?"))
+        if r.get("success") and not is_error(r):
+            done[_pair_key(r)].add(r.get("perception", "?"))
+    return sorted((k for k, m in done.items() if m >= mods), key=str)
+
+
+def add_common_ratios(rows: list[dict], summary: list[dict]) -> None:
+    """Ratios to `none` over the common pairs only (`common_pairs`; 2000-resample paired
+    bootstrap as `paired_ratio`): overall in the summary's `*_ratio_common*` fields with
+    `n_common_pairs` (and `n_world_seed_pairs`, all pairs seen), and per world in
+    `common_by_world`: world -> n_pairs (its common pairs), time_ratio and energy_ratio (each
+    (ratio, lo, hi); NaN without common pairs) and the module's success rate over its trials
+    there. Unlike the per-module `time_ratio`, every module's ratio then covers the same worlds
+    and seeds, so a module that fails a hard world does not look faster for leaving it out."""
+    common = common_pairs(rows)
+    ok_rows = {(r.get("perception", "?"), _pair_key(r)): r for r in rows if r.get("success") and not is_error(r)}
+    has_none = any(s["perception"] == "none" for s in summary)
+    worlds = sorted({r.get("world") for r in rows}, key=str)
+    n_all = len({_pair_key(r) for r in rows})
+
+    def ratios(mod: str, keys: list) -> dict:
+        out = {"n_pairs": len(keys)}
+        for name, field in (("time", "movement_time_s"), ("energy", "energy_j")):
+            out[f"{name}_ratio"] = (paired_ratio([ok_rows[(mod, k)][field] for k in keys],
+                                                 [ok_rows[("none", k)][field] for k in keys])
+                                    if has_none else (math.nan, math.nan, math.nan))
+        return out
+
+    for s in summary:
+        mod = s["perception"]
+        s["n_common_pairs"], s["n_world_seed_pairs"] = len(common), n_all
+        overall = ratios(mod, common)
+        for name in ("time", "energy"):
+            s[f"{name}_ratio_common"], s[f"{name}_ratio_common_lo"], s[f"{name}_ratio_common_hi"] = \
+                overall[f"{name}_ratio"]
+        s["common_by_world"] = {}
+        for world in worlds:
+            out = ratios(mod, [k for k in common if k[0] == world])
+            trials = [r for r in rows if r.get("perception", "?") == mod and r.get("world") == world
+                      and not is_error(r)]
+            out["success_rate"] = sum(1 for r in trials if r.get("success")) / len(trials) if trials else math.nan
+            s["common_by_world"][world] = out
+
+
+def common_pairs_note(summary: list[dict]) -> str:
+    """The line under the table saying what bars.png compares."""
+    if not summary:
+        return ""
+    s = summary[0]
+    return (f"\nbars.png: ratios to `none` over the {s.get('n_common_pairs', 0)} of {s.get('n_world_seed_pairs', 0)} "
+            f"(world, seed) pairs that all {len(summary)} modules finished successfully (the table's ratio "
+            "columns pair each module with `none` on its own successes).\n")
 
 
 def _fmt(v, digits=2) -> str:
@@ -165,7 +298,7 @@ def _ci(m, lo, hi, digits=2) -> str:
 
 
 HEADER = ("Perception", "Planner", "Move. Time (s)", "Ener. Con (J)", "Success", "Flight frac.",
-          "Path (m)", "Time / none", "Energy / none", "SPL-E", "n")
+          "Path (m)", "Time / none", "Energy / none", "SPL-E", "n", "Errors")
 
 
 def table_cells(s: dict) -> list[str]:
@@ -176,7 +309,8 @@ def table_cells(s: dict) -> list[str]:
             _pm(s["path_length_mean_m"], s["path_length_ci_lo_m"], s["path_length_ci_hi_m"], 1),
             _ci(s["time_ratio"], s["time_ratio_lo"], s["time_ratio_hi"]),
             _ci(s["energy_ratio"], s["energy_ratio_lo"], s["energy_ratio_hi"]),
-            _pm(s["spl_energy_mean"], s["spl_energy_ci_lo"], s["spl_energy_ci_hi"], 3), str(s["n"])]
+            _pm(s["spl_energy_mean"], s["spl_energy_ci_lo"], s["spl_energy_ci_hi"], 3), str(s["n"]),
+            str(s.get("n_errors", 0))]
 
 
 def markdown_table(summary: list[dict]) -> str:
@@ -185,7 +319,18 @@ def markdown_table(summary: list[dict]) -> str:
     note = ("\nMeans over successful trials ± half-width of the 95% t-interval; ratios to `none` are ratios of "
             "means over paired (world, seed) runs with 95% paired-bootstrap intervals; SPL-E = success · "
             "E_oracle / max(E, E_oracle).")
-    return "\n".join(lines) + "\n" + note + "\n"
+    return "\n".join(lines) + "\n" + note + "\n" + common_pairs_note(summary) + error_note(summary)
+
+
+def error_note(summary: list[dict]) -> str:
+    """One line under the table when error rows were left out (empty otherwise)."""
+    n = sum(s.get("n_errors", 0) for s in summary)
+    if not n:
+        return ""
+    infra = sum(s.get("n_infrastructure_errors", 0) for s in summary)
+    return (f"\n**{n} error row{'s' if n != 1 else ''} left out** of n, success and means: {infra} infrastructure "
+            f"(a worker died; `occnav bench --resume` runs them again), {n - infra} raised in the trial "
+            "(`--resume --rerun-errors`).\n")
 
 
 def latex_table(summary: list[dict]) -> str:
@@ -216,20 +361,73 @@ def _plt():
 
 
 def plot_bars(summary: list[dict], path: Path) -> None:
+    """bars.png: what the table's ratio columns say, over the common pairs only (see
+    `add_common_ratios`). Per module, the paired ratio to `none` of movement time and of
+    energy with its 95% paired-bootstrap interval, overall (black) and per world (colours),
+    and its success rate (overall bar, per-world dots) in a third panel."""
     plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.5))
-    names = [s["perception"] for s in summary]
-    for ax, (key, unit, label) in zip(axes, (("time", "_s", "Movement time (s)"), ("energy", "_j", "Energy (J)"))):
-        m = np.array([s[f"{key}_mean{unit}"] for s in summary], dtype=float)
-        lo = np.array([s[f"{key}_ci_lo{unit}"] for s in summary], dtype=float)
-        hi = np.array([s[f"{key}_ci_hi{unit}"] for s in summary], dtype=float)
-        err = np.nan_to_num(np.stack([m - lo, hi - m]), nan=0.0)
-        ax.bar(names, np.nan_to_num(m), yerr=err, capsize=4, color="tab:blue")
-        ax.set_ylabel(label)
-        ax.set_title(label + ", 95% CI")
+    mods = [s["perception"] for s in summary]
+    worlds = sorted({w for s in summary for w in s.get("common_by_world", {})}, key=str)
+    offsets = np.concatenate([[0.0], np.linspace(0.18, 0.4, len(worlds)) if len(worlds) > 1 else [0.2] * len(worlds)])
+    colors = plt.get_cmap("tab10" if len(worlds) <= 10 else "tab20")
+    height = 1.6 + len(mods) * (0.45 + 0.1 * len(worlds))
+    fig, axes = plt.subplots(1, 3, figsize=(13, height), sharey=True, gridspec_kw={"width_ratios": [3, 3, 2]})
+    y = -np.arange(len(mods), dtype=float)
+    n_common = summary[0].get("n_common_pairs", 0) if summary else 0
+    n_all = summary[0].get("n_world_seed_pairs", 0) if summary else 0
+    for ax, key, label in ((axes[0], "time", "movement time / none"), (axes[1], "energy", "energy / none")):
+        ax.axvline(1.0, color="grey", ls="--", lw=0.8)
+        for i, s in enumerate(summary):
+            _ratio_marker(ax, [s.get(f"{key}_ratio_common", math.nan), s.get(f"{key}_ratio_common_lo", math.nan),
+                               s.get(f"{key}_ratio_common_hi", math.nan)], y[i] + offsets[0], "black", 6,
+                          "ratio over all common pairs" if i == 0 else None)
+            for j, w in enumerate(worlds):
+                c = s.get("common_by_world", {}).get(w)
+                if c is not None:
+                    _ratio_marker(ax, c[f"{key}_ratio"], y[i] + offsets[j + 1], colors(j % colors.N), 4, None)
+        ax.set_xlabel(f"{label}: ratio of means, 95% interval")
+        ax.grid(axis="x", alpha=0.3)
+    ax = axes[2]
+    rates = np.array([s.get("success_rate", math.nan) for s in summary], dtype=float)
+    ax.barh(y, np.nan_to_num(rates), height=0.7, color="0.85", label="all trials")
+    for j, w in enumerate(worlds):
+        per = [(y[i] + offsets[j + 1], s["common_by_world"][w]["success_rate"]) for i, s in enumerate(summary)
+               if w in s.get("common_by_world", {})]
+        if per:
+            yy, rr = np.array(per, dtype=float).T
+            n_w = next(s["common_by_world"][w]["n_pairs"] for s in summary if w in s.get("common_by_world", {}))
+            ax.plot(rr, yy, "o", ms=4, color=colors(j % colors.N), label=f"{_world_label(w)} ({n_w} common)")
+    ax.set_xlim(0, 1.05)
+    ax.set_xlabel("success rate (all trials)")
+    ax.grid(axis="x", alpha=0.3)
+    handles, names = axes[0].get_legend_handles_labels()
+    more, more_names = ax.get_legend_handles_labels()
+    ax.legend(handles + more, names + more_names, fontsize=7, loc="lower left", bbox_to_anchor=(1.02, 0.0),
+              frameon=False)
+    labels = [f"{m}\n{s.get('n_success', 0)}/{s.get('n', 0)} ok" for m, s in zip(mods, summary)]
+    axes[0].set_yticks(y, labels)
+    axes[0].set_ylim(y[-1] - 0.5 if len(y) else -0.5, 0.55)
+    title = (f"Paired ratios to none over the {n_common} of {n_all} (world, seed) pairs that every module "
+             "finished successfully" if n_common else
+             "no (world, seed) pair was finished successfully by every module: no common-pairs ratios")
+    if summary and not any(s["perception"] == "none" for s in summary):
+        title = "no `none` runs: no ratios to none"
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
+
+
+def _ratio_marker(ax, ratio, y, color, size, label) -> None:
+    r, lo, hi = (float(v) if v is not None else math.nan for v in ratio)
+    if not math.isfinite(r):
+        return
+    err = [[r - lo], [hi - r]] if math.isfinite(lo) and math.isfinite(hi) else None
+    ax.errorbar([r], [y], xerr=err, fmt="o", ms=size, color=color, capsize=2, lw=1, label=label)
+
+
+def _world_label(world) -> str:
+    return Path(str(world)).stem if world is not None else "?"
 
 
 def plot_scatter(rows: list[dict], path: Path) -> None:
@@ -285,7 +483,7 @@ def plot_trajectories(rows: list[dict], path: Path) -> None:
     fig, axes = plt.subplots(1, len(mods), figsize=(4 * len(mods), 4), squeeze=False)
     spec = None
     try:
-        from occnav.trial import resolve_world
+        from occnav.world.resolve import resolve_world
 
         spec = resolve_world(key[0])
     except Exception:  # the plot still shows the paths without the world
@@ -323,3 +521,90 @@ def build_report(directory: str | Path, plots: bool = True) -> str:
         plot_scatter(rows, d / "scatter.png")
         plot_trajectories(rows, d / "trajectories.png")
     return md
+
+
+def plot_trial(result: TrialResult, path: str | Path) -> None:
+    """Top view: the world, observed obstacle voxels (grey), the last prediction (orange,
+    where not observed), driven (blue) and flown (red, dashed) segments, start and goal."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from occnav.trial.metrics import AIRBORNE_CODES
+    from occnav.world.render import draw_world
+
+    m = result.voxel_map
+    fig, ax = plt.subplots(figsize=(7, 7))
+    draw_world(ax, result.spec, legend=False)
+    occ = m.occupied.any(axis=2)
+    pred = (m.predicted & ~m.observed).any(axis=2) & ~occ
+    x0, x1 = m.grid.lims[0]
+    y0, y1 = m.grid.lims[1]
+    over = np.zeros(occ.shape + (4,))
+    over[occ] = (0.2, 0.2, 0.2, 0.55)
+    over[pred] = (1.0, 0.55, 0.0, 0.55)
+    ax.imshow(np.transpose(over, (1, 0, 2)), origin="lower", extent=(x0, x1, y0, y1), interpolation="nearest")
+    tr = result.trajectory
+    flying = np.isin(tr[:, 5], AIRBORNE_CODES).astype(float)
+    draw_trajectory(ax, np.column_stack([tr[:, :4], flying]))
+    ax.plot(*result.spec.start, "go", ms=8)
+    ax.plot(*result.spec.goal, "r*", ms=12)
+    r = result.row
+    ax.set_title(f"{r['world_name']} / {r['perception']} / seed {r['seed']}: {r['status']}, "
+                 f"{r['movement_time_s']:.1f} s, {r['energy_j']:.0f} J", fontsize=9)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def animate_trial(result, path, fps: int = 8) -> None:
+    """A GIF replay of a trial recorded with `simulate(..., record_s=...)`: per frame the world,
+    the observed obstacle columns (grey), the predicted-only ones (orange), the rest of the
+    current plan (dashed; red while it is a fallback plan on the observed map) and the path
+    driven (blue) and flown (red) so far."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import PillowWriter
+
+    from occnav.trial.metrics import AIRBORNE_CODES
+    from occnav.world.render import draw_world
+
+    frames = result.frames or []
+    if not frames:
+        raise ValueError("the trial was run without record_s: nothing to animate")
+    m, tr = result.voxel_map, result.trajectory
+    (x0, x1), (y0, y1) = m.grid.lims[0], m.grid.lims[1]
+    fig, ax = plt.subplots(figsize=(6, 6))
+    writer = PillowWriter(fps=fps)
+    with writer.saving(fig, str(path), dpi=80):
+        for f in frames:
+            ax.clear()
+            draw_world(ax, result.spec, legend=False)
+            n = int(np.prod(f["shape"]))
+            occ = np.unpackbits(f["occupied"])[:n].reshape(f["shape"]).astype(bool)
+            pred = np.unpackbits(f["predicted"])[:n].reshape(f["shape"]).astype(bool)
+            over = np.zeros(occ.shape + (4,))
+            over[occ] = (0.2, 0.2, 0.2, 0.6)
+            over[pred] = (1.0, 0.55, 0.0, 0.6)
+            ax.imshow(np.transpose(over, (1, 0, 2)), origin="lower", extent=(x0, x1, y0, y1),
+                      interpolation="nearest")
+            done = tr[tr[:, 0] <= f["t_s"] + 1e-9]
+            if len(done):
+                flying = np.isin(done[:, 5], AIRBORNE_CODES).astype(float)
+                draw_trajectory(ax, np.column_stack([done[:, :4], flying]))
+            if len(f["path"]):
+                ax.plot(f["path"][:, 0], f["path"][:, 1], ls="--", lw=1.2,
+                        color="crimson" if f["fallback"] else "black")
+            ax.plot(*f["position"][:2], "o", color="navy", ms=7)
+            ax.plot(*result.spec.goal, "r*", ms=12)
+            ax.set_xlim(x0, x1)
+            ax.set_ylim(y0, y1)
+            ax.set_title(f"{result.row['world_name']} / {result.row['perception']}: t = {f['t_s']:.1f} s, "
+                         f"{f['mode']}" + (" (fallback plan)" if f["fallback"] else ""), fontsize=9)
+            writer.grab_frame()
+    plt.close(fig)

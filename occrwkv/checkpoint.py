@@ -11,16 +11,17 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from .errors import OccRWKVError
+
 FORMAT = "occrwkv-checkpoint"
 VERSION = 1
 
 
-class CheckpointError(ValueError):
+class CheckpointError(OccRWKVError, ValueError):
     """A checkpoint that cannot be used; `str()` is one line naming the file and the cause."""
 
     def __init__(self, file: str | os.PathLike, message: str):
-        self.file, self.message = str(file), message
-        super().__init__(f"{file}: {message}")
+        super().__init__(file, None, message)
 
 
 def _plain(v: Any) -> Any:

@@ -23,14 +23,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .configio import load_dataclass, read_yaml
+from .errors import OccRWKVError
 
-class ModelConfigError(ValueError):
+
+class ModelConfigError(OccRWKVError, ValueError):
     """A bad model config; `str()` is one line naming the file and the field."""
 
     def __init__(self, file: str | None, field_name: str | None, message: str):
-        self.file, self.field, self.message = file, field_name, message
-        where = ": ".join(p for p in (str(file) if file else None, field_name) if p)
-        super().__init__(f"{where}: {message}" if where else message)
+        super().__init__(file, field_name, message)
 
 
 CLASS_WEIGHTINGS = ("log", "inv_sqrt")
@@ -144,69 +145,31 @@ TINY = ModelConfig(
 PRESETS: dict[str, ModelConfig] = {c.name: c for c in (PAPER, NAV, TINY)}
 
 
-def _tuplify(v: Any) -> Any:
-    return tuple(_tuplify(x) for x in v) if isinstance(v, (list, tuple)) else v
-
-
 def config_from_dict(d: dict[str, Any], file: str | None = None) -> ModelConfig:
-    """Map a plain dict (YAML, a checkpoint) onto ModelConfig; unknown keys are errors.
+    """Map a plain dict (YAML, a checkpoint) onto ModelConfig; unknown keys and wrong types
+    are errors naming the field (`occrwkv.configio.load_dataclass`).
 
-    A `base: paper|nav|tiny` key starts from that preset.
+    A `base: paper|nav|tiny` key starts from that preset; a partial `widths` mapping changes
+    only the widths it names.
     """
     if not isinstance(d, dict):
         raise ModelConfigError(file, None, "a model config must be a mapping")
     d = dict(d)
     base = d.pop("base", None)
-    if base is not None and base not in PRESETS:
+    if base is not None and (not isinstance(base, str) or base not in PRESETS):
         raise ModelConfigError(file, "base", f"unknown preset {base!r} (one of {sorted(PRESETS)})")
-    cfg = PRESETS[base] if base else ModelConfig()
     names = {f.name for f in dataclasses.fields(ModelConfig)}
-    changes: dict[str, Any] = {}
-    for k, v in d.items():
+    for k in d:
         if k not in names:
             raise ModelConfigError(file, k, f"unknown field (known: {', '.join(sorted(names))})")
-        if k == "widths":
-            if not isinstance(v, dict):
-                raise ModelConfigError(file, "widths", "must be a mapping")
-            wnames = {f.name for f in dataclasses.fields(Widths)}
-            for wk in v:
-                if wk not in wnames:
-                    raise ModelConfigError(file, f"widths.{wk}", "unknown field")
-            v = dataclasses.replace(cfg.widths, **{wk: _tuplify(wv) for wk, wv in v.items()})
-        else:
-            v = _tuplify(v)
-        changes[k] = v
-    try:
-        cfg = dataclasses.replace(cfg, **changes)
-    except TypeError as e:  # pragma: no cover - dataclass signature errors
-        raise ModelConfigError(file, None, str(e)) from None
-    for k in ("use_sem_rwkv", "use_geo_rwkv", "use_bev_rwkv", "build_unused_up_rwkv",
-              "fine_offset_fix", "use_ln0"):
-        if not isinstance(getattr(cfg, k), bool):
-            raise ModelConfigError(file, k, "must be true or false")
-    try:
-        cfg = dataclasses.replace(
-            cfg, sizes=tuple(int(s) for s in cfg.sizes), voxel_m=float(cfg.voxel_m),
-            lims=tuple((float(lo), float(hi)) for lo, hi in cfg.lims),
-            width_factor=float(cfg.width_factor))
-    except (TypeError, ValueError) as e:
-        raise ModelConfigError(file, "lims/sizes", f"bad geometry: {e}") from None
-    if len(cfg.sizes) != 3 or len(cfg.lims) != 3:
-        raise ModelConfigError(file, "sizes", "needs three axes (x, y, z)")
+    cfg = load_dataclass(ModelConfig, d, file, error=ModelConfigError, coerce=True,
+                         base=PRESETS[base] if base else ModelConfig())
     return cfg.validate(file)
 
 
 def load_config(path: str | Path) -> ModelConfig:
-    import yaml
-
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except OSError as e:
-        raise ModelConfigError(str(p), None, f"cannot read: {e.strerror}") from None
-    except yaml.YAMLError as e:
-        raise ModelConfigError(str(p), None, f"invalid YAML: {e}") from None
-    return config_from_dict(data or {}, str(p))
+    return config_from_dict(read_yaml(p, ModelConfigError) or {}, str(p))
 
 
 def resolve_config(config: "str | Path | ModelConfig | dict | None") -> ModelConfig:

@@ -2,6 +2,10 @@
 
 `score_predictions` scores `PRED/sequences/XX/predictions/NNNNNN.label` (uint16 raw ids)
 against `DATA/sequences/XX/voxels/NNNNNN.{label,invalid}` exactly as `metrics` describes.
+Like semantic-kitti-api's `evaluate_completion.py`, it scores every labelled frame of each
+sequence and stops at the first one without a prediction (a partial score would look whole);
+a prediction without ground truth, or holding an id that is no SemanticKITTI raw label id
+(for example learning ids 1..19 written without `learning_to_raw`), is an error too.
 
 `evaluate_model` runs `model.predict` over a split and adds: parameters, FLOPs of one frame
 (`torch.utils.flop_counter.FlopCounterMode`, 2 per multiply-add, ops it knows: conv,
@@ -28,13 +32,16 @@ from tqdm import tqdm
 
 from .data import io
 from .data.dataset import SSCDataset
-from .data.labels import raw_to_completion
+from .data.labels import LEARNING_MAP, learning_to_raw, raw_to_completion
 from .metrics import SSCConfusion, ssc_metrics
+
+
+RAW_IDS = np.array(sorted(LEARNING_MAP), dtype=np.int64)
 
 
 def score_predictions(dataset_dir, predictions_dir, sequences=None, dims=io.KITTI_DIMS,
                       progress: bool = True) -> tuple[dict, int]:
-    """Metrics over every predicted frame and the number of frames scored."""
+    """Metrics over every labelled frame of the scored sequences and the number of frames."""
     pred_root = Path(predictions_dir)
     if not (pred_root / "sequences").is_dir():
         raise io.SSCDataError(pred_root, None, "no sequences/ folder of predictions")
@@ -44,17 +51,52 @@ def score_predictions(dataset_dir, predictions_dir, sequences=None, dims=io.KITT
         frames = io.list_frames(pred_root, s, "predictions", ".label")
         if not frames and sequences:
             raise io.SSCDataError(io.sequence_dir(pred_root, s) / "predictions", None, "no .label predictions")
-        jobs += [(s, f) for f in frames]
+        jobs += _frames_to_score(dataset_dir, pred_root, s, frames)
     if not jobs:
         raise io.SSCDataError(pred_root, None, "no predictions found (sequences/XX/predictions/NNNNNN.label)")
     conf = SSCConfusion()
     for s, f in tqdm(jobs, desc="score", disable=not progress):
-        pred = raw_to_completion(io.read_voxel_labels(io.frame_path(pred_root, s, "predictions", f, ".label"), dims))
+        pred_path = io.frame_path(pred_root, s, "predictions", f, ".label")
+        raw = io.read_voxel_labels(pred_path, dims)
+        _check_raw_ids(pred_path, raw)
+        pred = raw_to_completion(raw)
         gt = raw_to_completion(io.read_voxel_labels(io.frame_path(dataset_dir, s, "voxels", f, ".label"), dims))
         invalid_path = io.frame_path(dataset_dir, s, "voxels", f, ".invalid")
         invalid = io.read_voxel_bits(invalid_path, dims)
         conf.add(pred, gt, invalid)
     return conf.metrics(), len(jobs)
+
+
+def _frames_to_score(dataset_dir, pred_root: Path, sequence: str, predicted: list[str]) -> list[tuple[str, str]]:
+    """The sequence's labelled frames, each with its prediction (else the first missing one is
+    the error); a sequence with predictions but no labels keeps its predicted frames, so that
+    reading their ground truth names the missing file."""
+    if not predicted:
+        return []
+    labelled = io.list_frames(dataset_dir, sequence, "voxels", ".label")
+    if not labelled:
+        return [(sequence, f) for f in predicted]
+    have = set(predicted)
+    missing = [f for f in labelled if f not in have]
+    if missing:
+        raise io.SSCDataError(io.frame_path(pred_root, sequence, "predictions", missing[0], ".label"), None,
+                              f"missing prediction ({len(missing)} of {len(labelled)} labelled frames of "
+                              f"sequence {sequence} have none)")
+    extra = sorted(have - set(labelled))
+    if extra:
+        raise io.SSCDataError(io.frame_path(dataset_dir, sequence, "voxels", extra[0], ".label"), None,
+                              "no ground truth for this predicted frame")
+    return [(sequence, f) for f in labelled]
+
+
+def _check_raw_ids(path, raw: np.ndarray) -> None:
+    """Out-of-range ids would silently count as ignored voxels."""
+    ids, counts = np.unique(raw, return_counts=True)
+    bad = ~np.isin(ids, RAW_IDS)
+    if bad.any():
+        raise io.SSCDataError(path, None, f"{int(bad.sum())} id(s) that are no SemanticKITTI raw label, e.g. "
+                                          f"{int(ids[bad][0])} in {int(counts[bad][0])} voxels (predictions hold "
+                                          "raw ids; map learning ids back with learning_to_raw)")
 
 
 def count_parameters(model: torch.nn.Module) -> int:
@@ -125,8 +167,12 @@ def peak_memory_mb(fn, device="cpu") -> float | None:
 
 @torch.no_grad()
 def evaluate_model(model, dataset: SSCDataset, device="cpu", threads: int = 2, fps_frames: int = 10,
-                   progress: bool = True, name: str = "model") -> dict:
-    """SSC metrics over the labelled frames plus params, FLOPs, FPS and peak memory."""
+                   progress: bool = True, name: str = "model", predictions_dir=None) -> dict:
+    """SSC metrics over the labelled frames plus params, FLOPs, FPS and peak memory.
+
+    With `predictions_dir`, every frame's prediction is also written (outside the timing) as
+    `predictions_dir/sequences/XX/predictions/NNNNNN.label`, uint16 raw ids (`learning_to_raw`):
+    the layout `score_predictions` and semantic-kitti-api's `evaluate_completion.py` read."""
     if len(dataset) == 0:
         raise io.SSCDataError(dataset.root, dataset.split, "the split has no frames")
     old_threads = torch.get_num_threads()
@@ -142,6 +188,8 @@ def evaluate_model(model, dataset: SSCDataset, device="cpu", threads: int = 2, f
             labels, _ = model.predict(item["points"], item["occupancy"], with_probs=False)
             if len(times) < fps_frames:
                 times.append(time.perf_counter() - t0)
+            if predictions_dir is not None:
+                write_prediction(predictions_dir, item["sequence"], item["frame"], labels)
             if item["has_label"]:
                 labelled += 1
                 conf.add(np.asarray(labels), item["label"])
@@ -153,6 +201,13 @@ def evaluate_model(model, dataset: SSCDataset, device="cpu", threads: int = 2, f
     out.update({"frames": labelled, "params": count_parameters(model), "flops_g": flops / 1e9 if flops else None,
                 "fps": 1.0 / statistics.median(times), "peak_mem_mb": mem, "threads": threads})
     return out
+
+
+def write_prediction(predictions_dir, sequence: str, frame, labels) -> Path:
+    """One frame's learning-id labels [X, Y, Z] as the official prediction file (raw ids)."""
+    path = io.frame_path(predictions_dir, sequence, "predictions", frame, ".label")
+    io.write_voxel_labels(path, learning_to_raw(np.asarray(labels)))
+    return path
 
 
 def no_completion_metrics(dataset: SSCDataset, progress: bool = True) -> dict:

@@ -10,7 +10,13 @@ Files in `out_dir` (rank 0 only, each written to a temporary file and renamed):
   has no validation frames).
 - `last_state.pt`: optimiser, scheduler, epoch, batch-in-epoch, global step, RNG states,
   best score; `--resume` reads it (and `last.pt`) and continues at the next batch.
-- `steps.csv` (loss and loss parts per step) and `epochs.csv` (train loss, val metrics).
+- `steps.csv` (loss and loss parts per step) and `epochs.csv` (train loss, val metrics; with
+  `val_every_steps`, also a row at every such step, its `epoch` a fraction, so that a CPU run
+  of a fraction of an epoch still has a learning curve).
+
+`init_from` starts a new run from another checkpoint's weights (the shipped one, say) with a
+fresh optimiser: how a long training continues across sittings on new data. `val_frames`
+validates on that many frames taken evenly across the val split (every sequence stays in).
 
 A non-finite loss raises `TrainingDiverged` before the optimiser step; checkpoints on
 disk stay those of the last good epoch. A time limit stops after the current batch and
@@ -29,6 +35,7 @@ are averaged by DistributedDataParallel, only rank 0 validates and writes files.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import os
 import random
@@ -43,17 +50,83 @@ from tqdm import tqdm
 
 from .data.dataset import SSCDataset, collate
 from .config import resolve_config
+from .configio import check_types, load_dataclass, read_yaml
+from .errors import OccRWKVError
 from .distributed import DistInfo, all_finite, barrier, broadcast_flag, cleanup, init_distributed
 from .losses import class_frequencies
 from .metrics import SSCConfusion
 
 
-class TrainingDiverged(Exception):
+class TrainingDiverged(OccRWKVError):
     """The loss became NaN or infinite; `str()` is one line."""
 
+    def __init__(self, message: str):
+        super().__init__(None, None, message)
 
-class TrainingSetupError(Exception):
+
+class TrainingSetupError(OccRWKVError):
     """Bad data dir, empty split, missing resume state; `str()` is one line."""
+
+    def __init__(self, message: str):
+        super().__init__(None, None, message)
+
+
+class TrainConfigError(TrainingSetupError):
+    """A bad `TrainConfig` value or training YAML file; names the file and the field."""
+
+    def __init__(self, file: str | os.PathLike | None, field: str | None, message: str):
+        OccRWKVError.__init__(self, file, field, message)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """How to train (everything `train` takes but the model, its config and the folders).
+
+    `occnav train --config-file FILE` reads these fields from YAML (`TrainConfig.from_yaml`);
+    a flag given on the command line overrides the file.
+    """
+
+    epochs: int = 1
+    batch_size: int = 2                  # per process
+    lr: float = 1e-3
+    lr_decay: float = 0.98               # factor per epoch
+    seed: int = 0
+    resume: bool = False                 # continue from out_dir/last.pt and last_state.pt
+    workers: int = 0                     # DataLoader worker processes
+    log: str = "csv"                     # "csv" (steps.csv, epochs.csv) or "none"
+    max_frames: int | None = None        # only the first N frames per split
+    time_limit_min: float | None = None  # stop cleanly (resumably) after this many minutes
+    max_steps: int | None = None         # stop after this many optimiser steps
+    val_every: int = 1                   # validate every N epochs
+    device: str = "cpu"                  # cpu, cuda[:N] (resolve `auto` with occrwkv.device first)
+    init_from: str | os.PathLike | None = None  # start from this checkpoint's weights (fresh optimiser)
+    val_frames: int | None = None        # validate on N frames spread over the val split
+    val_every_steps: int | None = None   # also validate every N steps (runs shorter than an epoch)
+
+    def __post_init__(self):
+        check_types(self, None, TrainConfigError)
+        at_least = {"epochs": 0, "batch_size": 1, "workers": 0, "val_every": 1, "val_frames": 1,
+                    "val_every_steps": 1, "max_steps": 0, "max_frames": 0}
+        for name, low in at_least.items():
+            v = getattr(self, name)
+            if v is not None and v < low:
+                raise TrainConfigError(None, name, f"must be >= {low}, got {v}")
+        if not self.lr > 0:
+            raise TrainConfigError(None, "lr", f"must be > 0, got {self.lr}")
+        if self.log not in ("csv", "none"):
+            raise TrainConfigError(None, "log", f"unknown logger {self.log!r} (csv or none)")
+
+    @classmethod
+    def from_dict(cls, data, file: str | os.PathLike | None = None, base: "TrainConfig | None" = None) -> "TrainConfig":
+        return load_dataclass(cls, data, file, error=TrainConfigError, coerce=True, base=base)
+
+    @classmethod
+    def from_yaml(cls, path: str | os.PathLike, base: "TrainConfig | None" = None) -> "TrainConfig":
+        data = read_yaml(path, TrainConfigError)
+        return cls.from_dict({} if data is None else data, str(path), base)
+
+    def replace(self, **changes) -> "TrainConfig":
+        return dataclasses.replace(self, **changes)
 
 
 @dataclass
@@ -140,14 +213,31 @@ def validate(model, dataset: SSCDataset, device="cpu", progress: bool = True) ->
     return conf.metrics()
 
 
-def train(model_name: str, config, data_dir, out_dir, epochs: int = 1, batch_size: int = 2,
-          lr: float = 1e-3, lr_decay: float = 0.98, seed: int = 0, resume: bool = False,
-          workers: int = 0, log: str = "csv", max_frames: int | None = None,
-          time_limit_min: float | None = None, max_steps: int | None = None, val_every: int = 1,
-          device: str = "cpu", progress: bool = True, build_kwargs: dict | None = None) -> TrainResult:
-    """Train `occrwkv.build(model_name, config)` on `data_dir`'s train split; see module doc."""
+def _train_config(train_config: TrainConfig | None, overrides: dict) -> TrainConfig:
+    tc = train_config if train_config is not None else TrainConfig()
+    if not isinstance(tc, TrainConfig):
+        raise TypeError(f"train_config must be a TrainConfig, got {type(tc).__name__}")
+    known = {f.name for f in dataclasses.fields(TrainConfig)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise TypeError(f"train() got an unexpected keyword argument {unknown[0]!r}")
+    return dataclasses.replace(tc, **overrides) if overrides else tc
+
+
+def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig | None = None, *,
+          progress: bool = True, build_kwargs: dict | None = None, **overrides) -> TrainResult:
+    """Train `occrwkv.build(model_name, config)` on `data_dir`'s train split; see module doc.
+
+    `train_config` holds the settings (`TrainConfig`); keyword arguments named like its fields
+    (`epochs=2, batch_size=1, ...`, the older call) replace those fields.
+    """
     import occrwkv
 
+    tc = _train_config(train_config, overrides)
+    epochs, batch_size, lr, lr_decay, seed = tc.epochs, tc.batch_size, tc.lr, tc.lr_decay, tc.seed
+    resume, workers, log, max_frames, time_limit_min = tc.resume, tc.workers, tc.log, tc.max_frames, tc.time_limit_min
+    max_steps, val_every, device, init_from = tc.max_steps, tc.val_every, tc.device, tc.init_from
+    val_frames, val_every_steps = tc.val_frames, tc.val_every_steps
     start = time.monotonic()
     info = init_distributed(device)
     if str(device).startswith("cuda") and info.enabled:
@@ -157,14 +247,14 @@ def train(model_name: str, config, data_dir, out_dir, epochs: int = 1, batch_siz
     last_path, best_path, state_path = out_dir / "last.pt", out_dir / "best.pt", out_dir / "last_state.pt"
     if info.is_main:
         out_dir.mkdir(parents=True, exist_ok=True)
-    if log not in ("csv", "none"):
-        raise TrainingSetupError(f"log: unknown logger {log!r} (csv or none)")
-
     torch.manual_seed(seed)
     random.seed(seed)
     cfg = resolve_config(config)
     train_set = SSCDataset(data_dir, "train", cfg, augment=True, seed=seed, max_frames=max_frames)
     val_set = SSCDataset(data_dir, "val", cfg, augment=False, seed=seed, max_frames=max_frames)
+    if val_frames is not None and len(val_set) > val_frames:
+        pick = np.linspace(0, len(val_set) - 1, val_frames).round().astype(int)
+        val_set.frames = [val_set.frames[i] for i in pick]
     if len(train_set) == 0:
         raise TrainingSetupError(f"{data_dir}: the train split has no frames (sequences/XX/voxels/*.bin)")
     # the loss weights 1/ln(count) live in the model config, so the checkpoint carries them
@@ -172,6 +262,13 @@ def train(model_name: str, config, data_dir, out_dir, epochs: int = 1, batch_siz
                                          progress=progress and info.is_main)
     cfg = cfg.replace(sc_class_freq=sc_freq, ss_class_freq=ss_freq)
     model = occrwkv.build(model_name, cfg, **(build_kwargs or {}))
+    if init_from is not None and not resume:
+        source = occrwkv.load_checkpoint(init_from, expect_model=model_name)
+        try:
+            model.load_state_dict(source.state_dict())
+        except RuntimeError as err:
+            raise TrainingSetupError(f"{init_from}: its weights do not fit the {model_name} "
+                                     f"{cfg.name!r} config ({str(err).splitlines()[0]})") from None
     model.to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=lr, betas=(0.9, 0.999), weight_decay=0.0)
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda e: lr_decay ** e)
@@ -203,7 +300,8 @@ def train(model_name: str, config, data_dir, out_dir, epochs: int = 1, batch_siz
             model, device_ids=[info.local_rank] if str(device).startswith("cuda") else None,
             find_unused_parameters=unused is None)
     meta = {"model_name": model_name, "config_name": cfg.name, "data": str(data_dir), "seed": seed,
-            "lr": lr, "lr_decay": lr_decay, "batch_size": batch_size, "world_size": info.world_size}
+            "lr": lr, "lr_decay": lr_decay, "batch_size": batch_size, "world_size": info.world_size,
+            "init_from": None if init_from is None else str(init_from)}
     steps_log = _CsvLog(out_dir / "steps.csv", info.is_main and log == "csv")
     epochs_log = _CsvLog(out_dir / "epochs.csv", info.is_main and log == "csv")
 
@@ -217,6 +315,18 @@ def train(model_name: str, config, data_dir, out_dir, epochs: int = 1, batch_siz
                             "epoch": next_epoch, "batch_in_epoch": next_batch, "step": step,
                             "best_score": best_score, "history": history,
                             "torch_rng": torch.get_rng_state(), "python_rng": random.getstate()}, state_path)
+
+    def check_best(row: dict, metrics: dict) -> bool:
+        nonlocal best_score
+        row.update({f"val_{k}": metrics[k] for k in ("iou", "miou", "miou_present", "precision", "recall")})
+        if best_score is None or metrics["miou"] > best_score:
+            best_score = metrics["miou"]
+            return True
+        return False
+
+    def save_best(next_epoch: int) -> None:
+        _atomic_checkpoint(model, best_path, **dict(meta, epoch=next_epoch, step=step, best_score=best_score,
+                                                    history=history[-1:]))
 
     stopped = False
     net.train()
@@ -250,6 +360,18 @@ def train(model_name: str, config, data_dir, out_dir, epochs: int = 1, batch_siz
                 steps_log.write({"epoch": epoch + 1, "step": step, "loss": loss,
                                  "lr": optimizer.param_groups[0]["lr"],
                                  **{k: float(v) for k, v in (parts or {}).items()}})
+                if (val_every_steps and info.is_main and len(val_set) and step % val_every_steps == 0
+                        and batch_in_epoch < n_batches):
+                    row = {"epoch": round(epoch + batch_in_epoch / n_batches, 4), "step": step,
+                           "train_loss": float(np.mean(losses[-val_every_steps:])),
+                           "lr": optimizer.param_groups[0]["lr"], "time_s": round(time.monotonic() - start, 1)}
+                    better = check_best(row, validate(model, val_set, device, progress))
+                    history.append(row)
+                    epochs_log.write(row)
+                    if better:
+                        save_best(epoch)
+                    save(epoch, batch_in_epoch)
+                    net.train()
                 over_time = time_limit_min is not None and time.monotonic() - start > 60.0 * time_limit_min
                 over_steps = max_steps is not None and step >= max_steps
                 if broadcast_flag(over_time or over_steps, info) and batch_in_epoch < n_batches:
@@ -266,22 +388,15 @@ def train(model_name: str, config, data_dir, out_dir, epochs: int = 1, batch_siz
             is_best = False
             if info.is_main:
                 if len(val_set) and ((epoch + 1) % val_every == 0 or epoch + 1 == epochs):
-                    m = validate(model, val_set, device, progress)
-                    row.update({f"val_{k}": m[k] for k in ("iou", "miou", "miou_present", "precision", "recall")})
-                    score = m["miou"]
-                elif not len(val_set):
-                    score = -row["train_loss"]
-                else:
-                    score = None
-                if score is not None and (best_score is None or score > best_score):
-                    best_score, is_best = score, True
+                    is_best = check_best(row, validate(model, val_set, device, progress))
+                elif not len(val_set) and (best_score is None or -row["train_loss"] > best_score):
+                    best_score, is_best = -row["train_loss"], True
             history.append(row)
             epochs_log.write(row)
             epoch, batch_in_epoch = epoch + 1, 0
             save(epoch, 0)
             if is_best and info.is_main:
-                _atomic_checkpoint(model, best_path, **dict(meta, epoch=epoch, step=step, best_score=best_score,
-                                                            history=history[-1:]))
+                save_best(epoch)
             barrier(info)
             if max_steps is not None and step >= max_steps:
                 stopped = epoch < epochs

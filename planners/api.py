@@ -12,6 +12,38 @@ import numpy as np
 
 FREE, OCCUPIED, UNKNOWN = 0, 1, -1
 MODES = ("drive", "takeoff", "fly", "land")
+UNKNOWN_POLICIES = ("optimistic", "pessimistic")
+
+
+class PlannerError(ValueError):
+    """A request the planners cannot take (an unknown planner or policy): the one error type of
+    this package. `.file` (always None), `.field` (the request field at fault) and `.message`;
+    `str()` is one line. A ValueError, as these were before it existed."""
+
+    exit_code = 2
+
+    def __init__(self, message: str, field: str | None = None):
+        self.file, self.field, self.message = None, field, message
+        super().__init__(f"{field}: {message}" if field else message)
+
+    def __reduce__(self):
+        return type(self), (self.message, self.field)
+
+
+def check_planner_name(name: str) -> str:
+    """The lower-case planner name, or PlannerError if no planner has it."""
+    from planners.search import PLANNERS  # lazy: OMPL loads only when a request names a planner
+
+    if not isinstance(name, str) or name.lower() not in PLANNERS:
+        raise PlannerError(f"unknown planner {name!r}; choose from {', '.join(PLANNERS)}", "planner")
+    return name.lower()
+
+
+def check_unknown_policy(policy: str) -> str:
+    if policy not in UNKNOWN_POLICIES:
+        raise PlannerError(f"unknown_policy must be 'optimistic' or 'pessimistic', got {policy!r}",
+                           "unknown_policy")
+    return policy
 
 
 @dataclass(frozen=True)
@@ -53,7 +85,10 @@ class PlanRequest:
     robot_radius_m: float = 0.3
     robot_height_m: float = 0.3
     start_mode: str = "drive"           # "drive" or "fly"
-    time_budget_s: float = 1.0
+    # A wall-clock safety net, not the budget: searches are bounded by `max_iterations`, so a
+    # plan is the same on any machine and under any load; when this net fires (a pathological
+    # map on a very slow machine) the result says so in `deadline_hit`.
+    time_budget_s: float = 30.0
     unknown_policy: str = "optimistic"  # unknown space is free ("optimistic") or occupied
     planner: str | None = None          # None: the measured default
     seed: int = 0
@@ -62,6 +97,12 @@ class PlanRequest:
     goal_tolerance_m: float = 0.5
     max_iterations: int | None = None   # OMPL planner iterations; None: the planner's default
     restarts: int | None = None         # hybridconnect: warped-space RRTConnect runs; None: default
+
+    def __post_init__(self):
+        """A bad request fails here as a PlannerError, not inside the search."""
+        if self.planner is not None:
+            check_planner_name(self.planner)
+        check_unknown_policy(self.unknown_policy)
 
 
 @dataclass
@@ -78,3 +119,21 @@ class PlanResult:
     planner: str = ""
     speeds_mps: np.ndarray = field(default_factory=lambda: np.zeros(0))      # [N] speed at each waypoint
     iterations: int = 0                                                        # OMPL planner iterations used
+    deadline_hit: bool = False   # the wall-clock safety net cut a search: not reproducible
+
+
+def blocked_mask(grid: np.ndarray, unknown_policy: str = "optimistic") -> np.ndarray:
+    """bool [X, Y, Z]: the voxels that shape the inflated map (OCCUPIED, and UNKNOWN when
+    pessimistic). Two grids with the same mask give the same `InflatedGrid`."""
+    b = grid == OCCUPIED
+    if unknown_policy == "pessimistic":
+        b |= grid == UNKNOWN
+    return b
+
+
+def fence(grid: np.ndarray) -> np.ndarray:
+    """Mark the outermost voxel columns of a planner grid [X, Y, Z] OCCUPIED (in place) and
+    return it: the world ends at the map's edge, so no optimistic route squeezes along it."""
+    grid[[0, -1], :, :] = OCCUPIED
+    grid[:, [0, -1], :] = OCCUPIED
+    return grid

@@ -11,8 +11,9 @@ searches; each path is post-processed, and each of its flight stretches is repla
 drive-only detour or by "drive to the obstacle, hop only over it" (`split_flight`) when
 cheaper; the cheapest result wins. Any other optimising planner that finds nothing in
 its iteration budget falls back to one RRTConnect run (message "ok (rrtconnect fallback)").
-Deterministic for a seed: everything is bounded by iterations (the time budget is only
-a safety net); PRM* is not deterministic.
+Deterministic for a seed: everything is bounded by iterations; the time budget is only a
+safety net, and a result it cut says so (`PlanResult.deadline_hit`); PRM* is not
+deterministic.
 
 Measured (`OMP_NUM_THREADS=1 .venv/bin/python experiments/perf/planner.py`: 4 families x
 2 maps x 3 seeds, reference = best of 4 long runs (RRT* 3000 it. / hybridconnect 12
@@ -60,15 +61,18 @@ class _Searcher:
     def __init__(self, g: InflatedGrid, req: PlanRequest):
         self.g, self.req, self.iterations = g, req, 0
         self.deadline = time.perf_counter() + req.time_budget_s
+        self.deadline_hit = False
 
     def raw(self, planner: str, a, b, seed: int, iterations: int, ground_only: bool = False):
         """Real waypoints a -> b from one OMPL search (None: nothing found)."""
         budget = self.deadline - time.perf_counter()
         if budget <= 0:
+            self.deadline_hit = True
             return None
         cfg = SearchConfig(planner=planner, max_iterations=iterations, ground_only=ground_only)
         out = solve_warped(self.g, a, b, self.req.costs, self.req.goal_tolerance_m, budget, seed, cfg)
         self.iterations += out.iterations
+        self.deadline_hit |= out.deadline_hit
         if len(out.warped) < 2:
             return None
         w = unwarp_path(out.warped, self.g.ground_z)
@@ -196,25 +200,29 @@ def plan(req: PlanRequest, grid: InflatedGrid | None = None) -> PlanResult:
     else:
         w = s.improved(name, start, goal, req.seed, iters)
     message = "ok"
-    if w is None and name not in ("rrtconnect", "hybridconnect") and time.perf_counter() < s.deadline:
+    if w is None and name not in ("rrtconnect", "hybridconnect") and not s.deadline_hit:
         # an optimising planner can use its whole iteration budget without reaching the goal
         # region; one RRTConnect run usually finds a path at once
         w = s.improved("rrtconnect", start, goal, req.seed, FALLBACK_ITERATIONS)
         message = "ok (rrtconnect fallback)"
     if w is None:
-        return PlanResult(success=False, planner=name, iterations=s.iterations,
-                          message=f"no path found within the budget ({s.iterations} iterations, "
-                                  f"{req.time_budget_s:g} s)", planning_time_s=time.perf_counter() - t0)
+        cut = f", cut by the {req.time_budget_s:g} s safety net" if s.deadline_hit else ""
+        return PlanResult(success=False, planner=name, iterations=s.iterations, deadline_hit=s.deadline_hit,
+                          message=f"no path found within the budget ({s.iterations} iterations{cut})",
+                          planning_time_s=time.perf_counter() - t0)
     modes = modes_of(w, g)
     pts, times, seg_modes, speeds = time_parametrize(w, modes, req.limits)
     return PlanResult(
         success=True, message=message, waypoints=pts, times_s=times, modes=seg_modes,
         length_m=float(np.linalg.norm(np.diff(w, axis=0), axis=1).sum()),
         time_s=float(times[-1]), energy_j=s.energy(w),
-        planning_time_s=time.perf_counter() - t0, planner=name, speeds_mps=speeds, iterations=s.iterations)
+        planning_time_s=time.perf_counter() - t0, planner=name, speeds_mps=speeds, iterations=s.iterations,
+        deadline_hit=s.deadline_hit)
 
 
-def _remaining(result: PlanResult, from_time_s: float) -> np.ndarray:
+def remaining_path(result: PlanResult, from_time_s: float) -> np.ndarray:
+    """[M, 3] waypoints of `result` after `from_time_s`: the interpolated point there, then
+    the later waypoints (one point once the path's time is over)."""
     w, t = result.waypoints, result.times_s
     if from_time_s <= 0 or len(w) < 2:
         return w
@@ -231,15 +239,27 @@ def path_is_valid(result: PlanResult, request_or_grid, from_time_s: float = 0.0)
     if not result.success:
         return False
     g = request_or_grid if isinstance(request_or_grid, InflatedGrid) else InflatedGrid.from_request(request_or_grid)
-    w = _remaining(result, from_time_s)
+    w = remaining_path(result, from_time_s)
     if len(w) == 1:
         return bool(g.is_valid(w)[0])
     return bool(g.path_valid(w).all())
 
 
-def replan_from(state, req: PlanRequest, mode: str | None = None, grid: InflatedGrid | None = None) -> PlanResult:
-    """Plan again from the robot's current position `state` (x, y, z) to `req.goal`."""
-    z = float(state[2])
-    m = mode or ("drive" if z <= req.ground_z + 0.02 else "fly")
-    new = PlanRequest(**{**req.__dict__, "start": tuple(float(v) for v in state[:3]), "start_mode": m})
-    return plan(new, grid=grid)
+def first_invalid_segment(result: PlanResult, grid: InflatedGrid, from_time_s: float = 0.0):
+    """(index, from xyz, to xyz) of the first segment of the rest of `result` that is no longer
+    valid on `grid`, or None: what a replanning log says about an invalidated path."""
+    w = remaining_path(result, from_time_s)
+    if len(w) < 2:
+        return None if grid.is_valid(w)[0] else (0, w[0], w[0])
+    bad = np.flatnonzero(~grid.path_valid(w))
+    return None if not len(bad) else (int(bad[0]), w[bad[0]], w[bad[0] + 1])
+
+
+def remaining_energy(result: PlanResult, from_time_s: float, costs, ground_z: float = 0.0) -> float:
+    """Planner-model energy (J) of the part of `result` after `from_time_s`: what a new plan
+    must beat to replace it."""
+    from planners.grid import SNAP_M
+
+    if len(result.waypoints) < 2 or from_time_s >= result.times_s[-1]:
+        return 0.0
+    return float(path_energy(remaining_path(result, from_time_s), costs, ground_z, SNAP_M))

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from planners.api import OCCUPIED, UNKNOWN
+from planners.api import OCCUPIED, UNKNOWN, check_unknown_policy
 
 SNAP_M = 0.02  # heights up to this above the ground count as on the ground
 
@@ -77,8 +77,7 @@ class InflatedGrid:
     def build(cls, grid: np.ndarray, origin, voxel_m: float, robot_radius_m: float,
               robot_height_m: float, unknown_policy: str = "optimistic", ground_z: float = 0.0,
               ceiling_m: float | None = None) -> "InflatedGrid":
-        if unknown_policy not in ("optimistic", "pessimistic"):
-            raise ValueError(f"unknown_policy must be 'optimistic' or 'pessimistic', got {unknown_policy!r}")
+        check_unknown_policy(unknown_policy)
         grid = np.asarray(grid)
         origin = np.asarray(origin, dtype=np.float64)
         X, Y, Z = grid.shape

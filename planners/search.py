@@ -206,6 +206,7 @@ class SearchOutcome:
     exact: bool
     iterations: int
     cost_j: float
+    deadline_hit: bool = False   # the wall-clock safety net ended the search
 
 
 def solve_warped(grid: InflatedGrid, start, goal, costs: ModeCosts, goal_tolerance_m: float,
@@ -243,21 +244,29 @@ def solve_warped(grid: InflatedGrid, start, goal, costs: ModeCosts, goal_toleran
     deadline = time.perf_counter() + time_budget_s
     limit = cfg.max_iterations
 
+    timed_out = [False]
+
     def stop() -> bool:
         count[0] += 1
-        return count[0] > limit or time.perf_counter() > deadline
+        if count[0] > limit:
+            return True
+        # the safety net: checked every 64 iterations (a clock read per iteration costs), and
+        # recorded, since a search cut by the clock depends on the machine
+        if count[0] % 64 == 0 and time.perf_counter() > deadline:
+            timed_out[0] = True
+        return timed_out[0]
 
     ptc = ob.PlannerTerminationCondition(stop)
     if cfg.planner not in OPTIMIZING:
         # not optimising: stop at the first solution
         ptc = ob.plannerOrTerminationCondition(ptc, ob.exactSolnPlannerTerminationCondition(pdef))
     planner.solve(ptc)
-    out = SearchOutcome(np.zeros((0, 3)), False, count[0], math.inf)
+    out = SearchOutcome(np.zeros((0, 3)), False, count[0], math.inf, timed_out[0])
     if pdef.hasExactSolution():
         path = pdef.getSolutionPath()
         states = path.getStates()
         out = SearchOutcome(np.array([[s[0], s[1], s[2]] for s in states], dtype=np.float64),
-                            True, count[0], path.cost(obj).value())
+                            True, count[0], path.cost(obj).value(), timed_out[0])
     del planner, pdef, obj, mv, si, space, ptc
     return out
 

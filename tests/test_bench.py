@@ -90,7 +90,8 @@ def test_ray_backend_gives_the_pool_rows(world, tmp_path):
     exp = Experiment(name="t", worlds=(world,), perception=("none", "oracle"), trial=TINY)
     pool = run_bench(exp, tmp_path / "pool", workers=2, backend="pool", progress=False, report=False)
     ray_rows = run_bench(exp, tmp_path / "ray", workers=2, backend="ray", progress=False, report=False)
-    strip = lambda rows: sorted(({k: v for k, v in r.items() if k not in VOLATILE} for r in rows),
+    strip = lambda rows: sorted(({k: v for k, v in r.items() if k not in VOLATILE and not k.startswith("wall_")}
+                                 for r in rows),
                                 key=lambda r: r["key"])
     assert len(pool) == 2 and all(r["success"] for r in pool)
     assert strip(pool) == strip(ray_rows)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import yaml
 
-from occnav.dataset import DatasetConfig, generate_dataset, observed_voxels, outside_bounds
+from occnav.dataset import SEED_STRIDE, DatasetConfig, generate_dataset, observed_voxels
 from occnav.grid import NAV_GRID, GridSpec
 from occrwkv.data import io as kio
 from occrwkv.data.labels import raw_to_learning
@@ -18,11 +18,15 @@ CONFIG = DatasetConfig(families=("wall-pillars", "corridor"), worlds=1, frames_p
                        val_worlds=1, test_worlds=1, test_family="corridor", azimuth_steps=512)
 
 
+BANDS: list = []   # the fixture's summary, per distance band
+
+
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("ds") / "a"
     summary = generate_dataset(CONFIG, out, workers=1, progress=False)
     assert summary.frames == 6
+    BANDS[:] = summary.supervised_fraction()
     return out
 
 
@@ -94,10 +98,59 @@ def test_ground_truth_agrees_with_the_lidar_hits(dataset):
                     for dz in (-1, 0, 1):
                         near |= pad[idx[:, 0] + 1 + dx, idx[:, 1] + 1 + dy, idx[:, 2] + 1 + dz] == cls
             assert near.mean() > 0.9, (seq, f, near.mean())
-            # invalid = outside the world's bounds
-            assert np.array_equal(invalid, outside_bounds(spec, NAV_GRID, (pose[0, 3], pose[1, 3], 0.0, yaw)))
+            # nothing is unknowable in the simulator: beyond the bounds lie ground and nothing else
+            assert not invalid.any()
+            out = _outside_bounds_columns(spec, (pose[0, 3], pose[1, 3], yaw))
+            if out.any():
+                assert (gt[out, 0] > 0).all() and not gt[out, 1:].any()
             checked += 1
     assert checked == 6
+
+
+def _outside_bounds_columns(spec, pose) -> np.ndarray:
+    x, y, yaw = pose
+    c = NAV_GRID.centers()[:, :, 0]
+    wx = x + np.cos(yaw) * c[..., 0] - np.sin(yaw) * c[..., 1]
+    wy = y + np.sin(yaw) * c[..., 0] + np.cos(yaw) * c[..., 1]
+    x0, y0, x1, y1 = spec.bounds
+    return (wx < x0 - 0.2) | (wx > x1 + 0.2) | (wy < y0 - 0.2) | (wy > y1 + 0.2)
+
+
+def test_every_distance_band_is_supervised(dataset):
+    bands = BANDS
+    assert [b[0] for b in bands] == [0.0, 5.0, 10.0, 15.0, 20.0, 25.0]   # the grid reaches 28.6 m
+    assert all(f >= 0.95 for _, _, f in bands)
+    meta = yaml.safe_load((dataset / "dataset.yaml").read_text())
+    assert [b["fraction"] for b in meta["supervised_fraction_per_band"]] == [pytest.approx(f) for *_, f in bands]
+
+
+def test_band_counts_count_invalid_voxels_per_band():
+    from occnav.dataset import band_counts, distance_bands
+
+    grid = GridSpec(lims=((0.0, 12.0), (-2.0, 2.0), (0.0, 1.0)), voxel_m=1.0)
+    bands = distance_bands(grid)
+    invalid = np.zeros(grid.dims, dtype=bool)
+    invalid[10:, :, 0] = True          # x 10-12 m: the 8 columns of the 10-15 m band
+    counts = band_counts(invalid, bands)
+    assert counts.shape == (3, 2) and counts[0, 0] == counts[0, 1]
+    assert tuple(counts[2]) == (0, 8)
+    assert counts[:, 1].sum() == invalid.size
+
+
+def test_first_frame_is_the_trials_first_view_and_seeds_avoid_benchmarks():
+    import math
+
+    from occnav.dataset import sequence_poses
+    from occnav.world.generate import generate
+
+    spec = generate("urban", 3)
+    poses = sequence_poses(spec, CONFIG, 6, np.random.default_rng(0))
+    assert poses.shape == (6, 4) and np.allclose(poses[0, :3], [*spec.start, 0.0])
+    yaw0 = math.atan2(spec.goal[1] - spec.start[1], spec.goal[0] - spec.start[0])
+    assert abs(math.remainder(poses[0, 3] - yaw0, 2 * math.pi)) < 0.4
+    from occnav.dataset import plan_sequences
+
+    assert min(t.world_seed for t in plan_sequences(CONFIG)) >= SEED_STRIDE
 
 
 def test_splits_are_disjoint_and_val_test_held_out(dataset):

@@ -18,7 +18,8 @@ def test_env_checker_passes():
 
 
 def test_reset_with_a_seed_is_deterministic_in_a_generated_world():
-    env = AerialGroundNavEnv(world="wall-pillars")
+    with pytest.warns(DeprecationWarning):  # the bare-family form, kept for old callers
+        env = AerialGroundNavEnv(world="wall-pillars")
     a, _ = env.reset(seed=7)
     spec_a = env.spec_world
     env.reset(seed=8)

@@ -68,12 +68,24 @@ def test_eval_agrees_with_score_of_written_predictions(setup, tmp_path):
                               learning_to_raw(labels))
     assert main(["score", "--dataset", str(data), "--predictions", str(tmp_path / "pred"),
                  "--dims", *map(str, TINY_DIMS), "--json", str(tmp_path / "s.json")]) == 0
+    # eval --write-predictions writes the main model's files (only), the same bytes as by hand
     assert main(["eval", "--model", "sconet", "--checkpoint", str(ckpts["sconet"]), "--data", str(data),
-                 "--split", "val", "--fps-frames", "1", "--json", str(tmp_path / "e.json")]) == 0
+                 "--split", "val", "--fps-frames", "1", "--json", str(tmp_path / "e.json"),
+                 "--also", f"occrwkv:{ckpts['occrwkv']}", "--write-predictions", str(tmp_path / "written")]) == 0
+    hand = sorted(p.relative_to(tmp_path / "pred") for p in (tmp_path / "pred").rglob("*.label"))
+    written = sorted(p.relative_to(tmp_path / "written") for p in (tmp_path / "written").rglob("*.label"))
+    assert written == hand and [str(p) for p in hand] == ["sequences/01/predictions/000000.label",
+                                                          "sequences/01/predictions/000001.label"]
+    for rel in hand:
+        assert (tmp_path / "written" / rel).read_bytes() == (tmp_path / "pred" / rel).read_bytes()
+    assert main(["score", "--dataset", str(data), "--predictions", str(tmp_path / "written"),
+                 "--dims", *map(str, TINY_DIMS), "--json", str(tmp_path / "w.json")]) == 0
     s = json.loads((tmp_path / "s.json").read_text())
+    w = json.loads((tmp_path / "w.json").read_text())
     e = json.loads((tmp_path / "e.json").read_text())["rows"]["sconet"]
     for k in ("iou", "miou", "precision", "recall"):
-        assert e[k] == pytest.approx(s[k])
+        assert e[k] == pytest.approx(s[k]) and w[k] == pytest.approx(s[k])
+    assert w["per_class"] == pytest.approx(e["per_class"]) and w["frames"] == e["frames"] == 2
 
 
 def test_eval_missing_checkpoint_is_one_line(setup, capsys):

@@ -60,7 +60,7 @@ def test_none_trial_on_an_empty_world_drives_straight(worlds):
 def test_same_inputs_give_identical_metrics(worlds):
     a = run_trial(str(worlds / "pillar.yaml"), "none", 3, TINY)
     b = run_trial(str(worlds / "pillar.yaml"), "none", 3, TINY)
-    strip = lambda r: {k: v for k, v in r.items() if k not in TIMING}
+    strip = lambda r: {k: v for k, v in r.items() if k not in TIMING and not k.startswith("wall_")}  # wall clock
     assert strip(a) == strip(b)
 
 
@@ -121,14 +121,14 @@ def test_a_turning_replan_starts_from_the_braking_point():
     from types import SimpleNamespace
 
     from occnav.robot import load_robot_config
-    from occnav.trial import _brake_first, _fence
-    from planners import PlanRequest
+    from occnav.trial.replanning import _brake_first
+    from planners import PlanRequest, fence
     from planners.core import plan
     from planners.grid import InflatedGrid
 
     rc = load_robot_config(None)
     grid = np.zeros((40, 40, 16), np.int8)
-    _fence(grid)
+    fence(grid)
     assert grid[0].all() and grid[:, -1].all() and not grid[1:-1, 1:-1].any()
 
     def request(pos, mode, goal=(2.0, -3.0, 0.0)):
@@ -139,9 +139,9 @@ def test_a_turning_replan_starts_from_the_braking_point():
     g = InflatedGrid.from_request(request((0, 0, 0), "drive"))
     state = SimpleNamespace(position=np.zeros(3), velocity=np.array([1.0, 0.0, 0.0]))
     turn = plan(request((0, 0, 0), "drive"), grid=g)                     # the goal lies behind-right
-    out = _brake_first(turn, plan, request, g, state, "drive", rc, 30.0)
+    out = _brake_first(turn, request, g, state, "drive", rc, 30.0)
     # v^2 / (2 a) = 0.5 m straight ahead first, reached after 2 d / v = 1 s, then the new path
     assert np.allclose(out.waypoints[0], 0.0) and np.allclose(out.waypoints[1], [0.5, 0.0, 0.0])
     assert out.times_s[1] == pytest.approx(1.0) and len(out.modes) == len(out.waypoints) - 1
     ahead = plan(request((0, 0, 0), "drive", goal=(3.0, 0.0, 0.0)), grid=g)  # straight on: unchanged
-    assert _brake_first(ahead, plan, request, g, state, "drive", rc, 30.0) is ahead
+    assert _brake_first(ahead, request, g, state, "drive", rc, 30.0) is ahead

@@ -18,16 +18,29 @@ def register(subparsers) -> None:
     p.add_argument("--out", default="results/table3")
     p.add_argument("--workers", type=int, default=None, help="processes (default: CPU count; 0: in this process)")
     p.add_argument("--backend", choices=("pool", "ray"), default="pool")
-    p.add_argument("--resume", action="store_true", help="skip trials already in OUT/trials.jsonl")
+    p.add_argument("--resume", action="store_true",
+                   help="skip trials already in OUT/trials.jsonl; rows of trials whose worker died run again")
+    errs = p.add_mutually_exclusive_group()
+    errs.add_argument("--keep-errors", action="store_true", help="with --resume: keep every error row")
+    errs.add_argument("--rerun-errors", action="store_true",
+                      help="with --resume: run trials that raised again too (e.g. after fixing a module)")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from occnav.bench import load_experiment, run_bench
+    from occnav.bench import check_out_dir, check_seed, check_workers, load_experiment, run_bench
     from occnav.errors import ConfigError
 
+    # the flags first: nothing may start on a sweep that cannot write its rows
+    check_workers(args.workers)
+    if args.seed is not None:
+        check_seed(args.seed)
+    for flag, on in (("--keep-errors", args.keep_errors), ("--rerun-errors", args.rerun_errors)):
+        if on and not args.resume:
+            raise ConfigError(None, flag, "only means something with --resume")
+    check_out_dir(args.out)  # creates nothing: a bad experiment below leaves no folder behind
     exp = load_experiment(args.experiment)
     changes = {}
     if args.worlds:
@@ -51,15 +64,18 @@ def run(args) -> int:
     exp = dataclasses.replace(exp, **changes)
     import sys
 
-    rows = run_bench(exp, args.out, workers=args.workers, backend=args.backend, resume=args.resume,
-                     report=False, progress=not args.no_progress)
-    from occnav.report import build_report
+    run_bench(exp, args.out, workers=args.workers, backend=args.backend, resume=args.resume,
+              report=False, progress=not args.no_progress,
+              rerun_errors="none" if args.keep_errors else "all" if args.rerun_errors else "infrastructure")
+    from occnav.report import build_report, is_error, load_rows
 
     print(build_report(args.out, plots=not args.no_plots))
     print(f"rows: {args.out}/trials.jsonl; tables and plots: {args.out}/")
-    errors = sum(1 for r in rows if r.get("status") == "error")
+    # every error row in the file, not only this call's: a resume that kept them is not done
+    rows = load_rows(f"{args.out}/trials.jsonl")
+    errors = sum(1 for r in rows if is_error(r))
     if errors:
         print(f"occnav bench: {errors} of {len(rows)} trials ended in an error (see the 'error' field "
-              f"of their rows in {args.out}/trials.jsonl)", file=sys.stderr)
+              f"of their rows in {args.out}/trials.jsonl; --resume --rerun-errors runs them again)", file=sys.stderr)
         return 1
     return 0

@@ -18,6 +18,8 @@ def register(subparsers) -> None:
     )
     p.add_argument("--families", type=_families, required=True,
                    help="comma-separated world families (the test family is withheld from train/val)")
+    p.add_argument("--goal-facing-fraction", type=float, default=0.25,
+                   help="start -> goal route frames heading at the goal, as a robot bound for it (default 0.25)")
     p.add_argument("--worlds", type=int, required=True, help="training worlds (one sequence each)")
     p.add_argument("--frames-per-world", type=int, required=True)
     p.add_argument("--seed", type=int, default=0, help="world seeds derive from it (default 0)")
@@ -51,6 +53,7 @@ def run(args) -> int:
         seed=args.seed, val_worlds=args.val_worlds, test_worlds=args.test_worlds,
         test_family=args.test_family, lidar=args.lidar, azimuth_steps=args.azimuth_steps,
         fly_fraction=args.fly_fraction, full_scan=args.full_scan,
+        goal_facing_fraction=args.goal_facing_fraction,
     )
     summary = generate_dataset(config, args.out, workers=args.workers, progress=not args.no_progress,
                                resume=args.resume)
@@ -58,4 +61,6 @@ def run(args) -> int:
     print(f"wrote {summary.frames} frames in {len(summary.sequences)} sequences "
           f"(train {counts['train']}, val {counts['val']}, test {counts['test']}) to {summary.out} "
           f"in {summary.wall_s:.1f} s ({summary.frames_per_s:.2f} frames/s)")
+    print("supervised fraction by distance from the sensor: " + ", ".join(
+        f"{a:.0f}-{b:.0f} m {100 * f:.1f} %" for a, b, f in summary.supervised_fraction()))
     return 0

@@ -20,16 +20,12 @@ def _shipped(name: str) -> Path:
     return Path(occrwkv.__file__).parent / "weights" / f"{name}_nav.pt"
 
 
-def check_device(device: str) -> None:
-    """A torch device this machine has: one ConfigError line instead of a CUDA traceback."""
-    import torch
+def check_device(device: str) -> str:
+    """The torch device to use for `--device` (cpu, cuda[:N], auto): a DeviceError naming
+    `--device` (one line from occnav.cli) instead of a CUDA traceback."""
+    from occrwkv.device import resolve_device
 
-    try:
-        dev = torch.device(device)
-    except (RuntimeError, ValueError) as err:
-        raise ConfigError(None, "--device", f"not a torch device: {device!r} ({err})") from None
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise ConfigError(None, "--device", f"{device!r} requested but CUDA is not available (use cpu)")
+    return resolve_device(device, field="--device")
 
 
 def register(subparsers) -> None:
@@ -43,17 +39,21 @@ def register(subparsers) -> None:
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads for FPS")
     p.add_argument("--fps-frames", type=int, default=10, help="frames timed for the median FPS")
     p.add_argument("--max-frames", type=int, default=None)
-    p.add_argument("--device", default="cpu")
+    p.add_argument("--device", default="cpu", help="cpu (default), cuda[:N], or auto (GPU if present)")
     p.add_argument("--json", type=Path)
+    p.add_argument("--write-predictions", type=Path, default=None, metavar="DIR",
+                   help="also write the main --model's predictions as DIR/sequences/XX/predictions/NNNNNN.label "
+                        "(uint16 raw SemanticKITTI ids, the official layout) for `occnav score` and the "
+                        "semantic-kitti-api scripts")
+    p.add_argument("--choose-threshold", action="store_true",
+                   help="choose the fusion confidence threshold of --model on this split (use val, never a "
+                        "benchmark world) and record it in occrwkv/weights/fusion.yaml for a shipped checkpoint")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     import occrwkv
-    from occrwkv.checkpoint import CheckpointError
-    from occrwkv.config import ModelConfigError
     from occrwkv.data.dataset import SSCDataset
-    from occrwkv.data.io import SSCDataError
     from occrwkv.evaluate import evaluate_model, no_completion_metrics
     from occrwkv.metrics import format_table
 
@@ -61,7 +61,13 @@ def run(args) -> int:
         raise ConfigError(None, "--fps-frames", f"must be at least 1, got {args.fps_frames}")
     if args.threads < 1:
         raise ConfigError(None, "--threads", f"must be at least 1, got {args.threads}")
-    check_device(args.device)
+    args.device = check_device(args.device)
+    if args.choose_threshold:
+        return _choose_threshold(args)
+    if args.write_predictions is not None:
+        from occnav.bench import check_out_dir
+
+        check_out_dir(args.write_predictions, "--write-predictions")  # before evaluating every frame
     jobs = [(args.model, args.checkpoint or _shipped(args.model))]
     for spec in args.also:
         name, _, ckpt = spec.partition(":")
@@ -69,28 +75,58 @@ def run(args) -> int:
     known = occrwkv.available_models()
     rows: dict[str, dict] = {}
     grid = None
-    try:
-        for name, ckpt in jobs:
-            if not Path(ckpt).is_file():
-                raise ConfigError(str(ckpt), None, f"checkpoint of {name} not found")
-            # a row labelled with a model name must hold that model (a free-form label checks nothing)
-            model = occrwkv.load_checkpoint(ckpt, expect_model=name if name in known else None).to(args.device)
-            grid = getattr(model, "cfg", None) or model.config
-            ds = SSCDataset(args.data, args.split, grid, max_frames=args.max_frames)
-            rows[name] = evaluate_model(model, ds, args.device, threads=args.threads,
-                                        fps_frames=args.fps_frames, name=name)
-        if args.no_completion:
-            if grid is None:
-                raise ConfigError(None, "--model", "no model to take the grid from")
-            rows["no completion"] = no_completion_metrics(
-                SSCDataset(args.data, args.split, grid, max_frames=args.max_frames))
-    except (SSCDataError, ModelConfigError) as err:
-        raise ConfigError(err.file, err.field, err.message) from None
-    except CheckpointError as err:
-        raise ConfigError(err.file, None, err.message) from None
+    for name, ckpt in jobs:
+        if not Path(ckpt).is_file():
+            raise ConfigError(str(ckpt), None, f"checkpoint of {name} not found")
+        # a row labelled with a model name must hold that model (a free-form label checks nothing)
+        model = occrwkv.load_checkpoint(ckpt, expect_model=name if name in known else None).to(args.device)
+        grid = getattr(model, "cfg", None) or model.config
+        ds = SSCDataset(args.data, args.split, grid, max_frames=args.max_frames)
+        rows[name] = evaluate_model(model, ds, args.device, threads=args.threads,
+                                    fps_frames=args.fps_frames, name=name,
+                                    predictions_dir=args.write_predictions if not rows else None)
+    if args.no_completion:
+        if grid is None:
+            raise ConfigError(None, "--model", "no model to take the grid from")
+        rows["no completion"] = no_completion_metrics(
+            SSCDataset(args.data, args.split, grid, max_frames=args.max_frames))
     print(f"split {args.split} of {args.data}; FPS with {args.threads} CPU threads; params in units, FLOPs in G")
     print(format_table(rows, extra_cols=_COLS))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"split": args.split, "data": str(args.data), "rows": rows}, indent=2) + "\n")
     return 0
+
+
+def _choose_threshold(args) -> int:
+    """Print the fusion table of `--model` on `--split` and record the chosen threshold."""
+    import occrwkv
+    from occnav.mapping import GROUND_CLASSES
+    from occnav.perception import FUSION_FILE, WEIGHTS_DIR, record_fusion_threshold
+    from occrwkv.data.dataset import SSCDataset
+    from occrwkv.fusion import choose_threshold, threshold_table
+
+    ckpt = Path(args.checkpoint or _shipped(args.model))
+    if not ckpt.is_file():
+        raise ConfigError(str(ckpt), None, f"checkpoint of {args.model} not found")
+    torch_threads(args.threads)
+    model = occrwkv.load_checkpoint(ckpt).to(args.device)
+    ds = SSCDataset(args.data, args.split, getattr(model, "cfg", None) or model.config, max_frames=args.max_frames)
+    rows = threshold_table(model, ds, GROUND_CLASSES)
+    best = choose_threshold(rows)
+    print(f"{args.model} ({ckpt}) on {args.split} of {args.data}, {len(ds)} frames: voxels added to the scan")
+    print("threshold  precision  recall   F0.5    IoU   predicted")
+    for r in rows:
+        mark = "  <- chosen" if r is best else ""
+        print(f"{r['threshold']:9.2f}  {r['precision']:9.3f}  {r['recall']:6.3f}  {r['f05']:5.3f}  {r['iou']:5.3f}"
+              f"  {100 * r['predicted_fraction']:6.2f} %{mark}")
+    if ckpt.resolve().parent == WEIGHTS_DIR.resolve():
+        record_fusion_threshold(ckpt.name, best, f"{args.split} split of {args.data} ({len(ds)} frames)")
+        print(f"recorded p_occupied_min {best['threshold']:g} for {ckpt.name} in {FUSION_FILE}")
+    return 0
+
+
+def torch_threads(n: int) -> None:
+    import torch
+
+    torch.set_num_threads(n)

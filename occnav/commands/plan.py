@@ -88,10 +88,15 @@ def plot_result(spec, grid: np.ndarray, origin, voxel_m: float, result, out: str
 
 
 def run(args: argparse.Namespace) -> int:
+    from occnav.bench import check_out_file, check_seed
     from occnav.robot.config import load_robot_config
     from occnav.trial import resolve_world
     from planners import PlanRequest, plan
 
+    check_seed(args.seed)
+    for flag, path in (("--out", args.out), ("--plot", args.plot)):
+        if path:
+            check_out_file(path, flag)
     spec = resolve_world(args.world)
     robot = load_robot_config()
     grid, origin = world_obstacles(spec)
@@ -102,8 +107,10 @@ def run(args: argparse.Namespace) -> int:
     result = plan(req)
     doc = result_json(result, str(args.world))
     if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(json.dumps(doc, indent=1))
     if args.plot and result.success:
+        Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
         plot_result(spec, grid, origin, 0.2, result, args.plot)
     modes = ", ".join(f"{s['mode']} {len(s['waypoints']) - 1}" for s in doc["segments"])
     if result.success:

@@ -15,7 +15,10 @@ def run(args) -> int:
     from occnav.errors import ConfigError
     from occnav.report import build_report
 
+    from occnav.bench import check_out_dir
+
     if not (Path(args.dir) / "trials.jsonl").is_file():
         raise ConfigError(str(Path(args.dir) / "trials.jsonl"), None, "no such file (run occnav bench first)")
+    check_out_dir(args.dir, "DIR")  # the tables and plots are written next to the rows
     print(build_report(args.dir, plots=not args.no_plots))
     return 0

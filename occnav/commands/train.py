@@ -6,11 +6,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from occnav.errors import ConfigError, OccNavError
+from occnav.errors import ConfigError
 
-
-class TrainingError(OccNavError):
-    """Training stopped (NaN loss); the message says which checkpoint was kept."""
+# The command's defaults where they differ from `TrainConfig`'s (a full run, not a test's epoch).
+# Precedence: a flag given > the --config-file's value > these > TrainConfig's defaults.
+CLI_DEFAULTS = {"epochs": 80}
+# flags that set a TrainConfig field of the same name (parsed with default None: "not given")
+_FIELD_FLAGS = ("resume", "epochs", "batch_size", "lr", "lr_decay", "seed", "workers", "time_limit_min",
+                "max_frames", "val_every", "init_from", "val_frames", "val_every_steps", "device", "log")
 
 
 def register(subparsers) -> None:
@@ -19,47 +22,54 @@ def register(subparsers) -> None:
     p.add_argument("--config", default="nav", help="preset (paper, nav, tiny) or a YAML file")
     p.add_argument("--data", required=True, type=Path, help="dataset root (sequences/, splits.yaml)")
     p.add_argument("--out", required=True, type=Path, help="run folder: last.pt, best.pt, CSV logs")
-    p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt and last_state.pt")
-    p.add_argument("--epochs", type=int, default=80)
-    p.add_argument("--batch-size", type=int, default=2, help="per process")
-    p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--lr-decay", type=float, default=0.98, help="factor per epoch")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=0, help="DataLoader worker processes")
+    p.add_argument("--config-file", type=Path, default=None, metavar="YAML",
+                   help="training settings (occrwkv.train.TrainConfig fields: epochs, batch_size, lr, ...); "
+                        "flags given on the command line override it")
+    p.add_argument("--resume", action="store_true", default=None,
+                   help="continue from OUT/last.pt and last_state.pt")
+    p.add_argument("--epochs", type=int, default=None)
+    p.add_argument("--batch-size", type=int, default=None, help="per process")
+    p.add_argument("--lr", type=float, default=None)
+    p.add_argument("--lr-decay", type=float, default=None, help="factor per epoch")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--workers", type=int, default=None, help="DataLoader worker processes")
     p.add_argument("--time-limit-min", type=float, default=None,
                    help="stop cleanly after this many minutes (resumable mid-epoch)")
     p.add_argument("--max-frames", type=int, default=None, help="use only the first N frames per split")
-    p.add_argument("--val-every", type=int, default=1, help="validate every N epochs")
-    p.add_argument("--device", default="cpu", help="cpu or cuda")
-    p.add_argument("--log", choices=("csv", "none"), default="csv")
+    p.add_argument("--val-every", type=int, default=None, help="validate every N epochs")
+    p.add_argument("--init-from", type=Path, default=None,
+                   help="start from this checkpoint's weights with a fresh optimiser (e.g. the shipped "
+                        "occrwkv/weights/occrwkv_nav.pt); ignored with --resume")
+    p.add_argument("--val-frames", type=int, default=None,
+                   help="validate on this many frames spread evenly over the val split (default: all)")
+    p.add_argument("--val-every-steps", type=int, default=None,
+                   help="also validate (and keep the best) every N steps, for runs shorter than an epoch")
+    p.add_argument("--device", default=None, help="cpu (default), cuda[:N], or auto (GPU if present)")
+    p.add_argument("--log", choices=("csv", "none"), default=None)
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
-    from occrwkv.checkpoint import CheckpointError
-    from occrwkv.config import ModelConfigError
-    from occrwkv.data.io import SSCDataError
-    from occrwkv.train import TrainingDiverged, TrainingSetupError, train
+def train_config_of(args):
+    """The `TrainConfig` of the parsed arguments (see CLI_DEFAULTS for the precedence)."""
+    from occrwkv.train import TrainConfig
 
-    for name in ("epochs", "batch_size", "val_every"):
-        if getattr(args, name) < 1:
+    for name in ("epochs", "batch_size", "val_every", "val_frames", "val_every_steps"):
+        if getattr(args, name) is not None and getattr(args, name) < 1:
             raise ConfigError(None, "--" + name.replace("_", "-"), "must be >= 1")
+    config = TrainConfig(**CLI_DEFAULTS)
+    if args.config_file is not None:
+        config = TrainConfig.from_yaml(args.config_file, base=config)
+    return config.replace(**{k: getattr(args, k) for k in _FIELD_FLAGS if getattr(args, k) is not None})
+
+
+def run(args) -> int:
+    from occrwkv.train import train
+
     from occnav.commands.eval import check_device
 
-    check_device(args.device)
-    try:
-        result = train(args.model, args.config, args.data, args.out, epochs=args.epochs,
-                       batch_size=args.batch_size, lr=args.lr, lr_decay=args.lr_decay, seed=args.seed,
-                       resume=args.resume, workers=args.workers, log=args.log, max_frames=args.max_frames,
-                       time_limit_min=args.time_limit_min, val_every=args.val_every, device=args.device)
-    except TrainingDiverged as err:
-        raise TrainingError(str(err)) from None
-    except TrainingSetupError as err:
-        raise ConfigError(None, None, str(err)) from None
-    except (SSCDataError, ModelConfigError) as err:
-        raise ConfigError(err.file, err.field, err.message) from None
-    except CheckpointError as err:
-        raise ConfigError(err.file, None, err.message) from None
+    config = train_config_of(args)
+    config = config.replace(device=check_device(config.device))
+    result = train(args.model, args.config, args.data, args.out, config)
     state = "stopped early (resume with --resume)" if result.stopped_early else "done"
     best = "-" if result.best_score is None else f"{result.best_score:.4f}"
     print(f"{state}: {result.epochs_done} epochs, {result.step} steps, best score {best}; "

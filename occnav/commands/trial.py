@@ -14,15 +14,35 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--checkpoint", default=None, help="model checkpoint (default: the shipped one)")
     p.add_argument("--config", default=None, help="trial config YAML (TrialConfig fields, or a 'trial:' mapping)")
+    p.add_argument("--animate", action="store_true",
+                   help="also write replay.gif: the top view over time (observed and predicted voxels, the "
+                        "current plan, driven and flown segments)")
+    p.add_argument("--animate-every", type=float, default=0.5, metavar="S", help="sim seconds per replay frame")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from occnav.bench import check_checkpoint, check_out_dir, check_seed
     from occnav.trial import TrialConfig, simulate, write_trial_outputs
 
+    # before the simulation: a result that cannot be written would be lost at the last step
+    check_seed(args.seed)
+    check_checkpoint(args.perception, args.checkpoint)
+    check_out_dir(args.out)
     config = TrialConfig.from_yaml(args.config) if args.config else TrialConfig()
-    result = simulate(args.world, args.perception, args.seed, config, checkpoint=args.checkpoint)
+    if args.animate and not args.animate_every > 0:
+        from occnav.errors import ConfigError
+
+        raise ConfigError(None, "--animate-every", f"must be > 0, got {args.animate_every}")
+    result = simulate(args.world, args.perception, args.seed, config, checkpoint=args.checkpoint,
+                      record_s=args.animate_every if args.animate else None)
     write_trial_outputs(result, args.out)
+    if args.animate:
+        from pathlib import Path
+
+        from occnav.report import animate_trial
+
+        animate_trial(result, Path(args.out) / "replay.gif")
     r = result.row
     keys = ("status", "movement_time_s", "energy_j", "fly_fraction", "path_length_m", "replans", "min_clearance_m")
     print(json.dumps({k: r[k] for k in keys}))

@@ -31,7 +31,7 @@ def register(subparsers) -> None:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from occnav.world.spec import load_world
+    from occnav.world.spec import load_world, world_warnings
 
     bad = 0
     for path in args.files:
@@ -41,14 +41,18 @@ def _check(args: argparse.Namespace) -> int:
             print(f"occnav world: error: {err}", file=sys.stderr)
             bad += 1
             continue
-        print(f"{path}: OK ({spec.name}, {len(spec.objects)} objects)")
+        # on stdout with the OK: a warning is not an error (worlds/empty.yaml is meant to be empty)
+        warn = "".join(f"; warning: {w}" for w in world_warnings(spec))
+        print(f"{path}: OK ({spec.name}, {len(spec.objects)} objects{warn})")
     return ConfigError.exit_code if bad else 0
 
 
 def _render(args: argparse.Namespace) -> int:
+    from occnav.bench import check_out_file
     from occnav.trial import resolve_world
     from occnav.world.render import render_world
 
+    check_out_file(args.out)
     out = render_world(resolve_world(args.file), args.out)
     print(out)
     return 0
@@ -57,9 +61,12 @@ def _render(args: argparse.Namespace) -> int:
 def _generate(args: argparse.Namespace) -> int:
     import dataclasses
 
+    from occnav.bench import check_out_file, check_seed
     from occnav.world.generate import generate
     from occnav.world.spec import save_world
 
+    check_seed(args.seed)
+    check_out_file(args.out)
     spec = generate(args.family, args.seed)
     if args.name:
         spec = dataclasses.replace(spec, name=args.name)

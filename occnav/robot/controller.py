@@ -22,6 +22,7 @@ After the path ends the robot holds its last waypoint: on the ground that is `id
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -70,12 +71,19 @@ class RobotState:
         return self.mode in AIRBORNE
 
 
+# Scalar maths here is `math` (the C library), never numpy: numpy's scalar arctan2 / cos / norm
+# take SIMD kernels on CPUs with AVX-512 and the C library elsewhere, and a last-bit difference
+# in a heading grows into a different trajectory (see occnav/rays.py).
 def _wrap(a: float) -> float:
-    return float((a + np.pi) % (2 * np.pi) - np.pi)
+    return float((a + math.pi) % (2 * math.pi) - math.pi)
+
+
+def _norm(v) -> float:
+    return math.sqrt(sum(float(x) * float(x) for x in v))
 
 
 def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
-    n = float(np.linalg.norm(v))
+    n = _norm(v)
     return v * (limit / n) if n > limit else v
 
 
@@ -149,12 +157,12 @@ class Controller:
         if s.mode == "drive":
             to_stop[2] = 0.0
         accel = self.config.drive_accel_mps2 if s.mode == "drive" else self.config.fly_accel_mps2
-        v_cmd = _clip_norm(v_cmd, float(np.sqrt(2.0 * accel * np.linalg.norm(to_stop))) + 1e-9)
+        v_cmd = _clip_norm(v_cmd, math.sqrt(2.0 * accel * _norm(to_stop)) + 1e-9)
         if s.mode == "drive":
             v_new, yaw_new = self._drive_toward(v_cmd)
         else:
             v_new, yaw_new = self._fly_toward(v_cmd)
-        holding = self.path_done and s.mode == "drive" and np.linalg.norm(v_new) < 1e-6
+        holding = self.path_done and s.mode == "drive" and _norm(v_new) < 1e-6
         return self._integrate(v_new, yaw_new, bucket="idle" if holding else None)
 
     def step_command(self, v_robot, yaw_rate_rps: float, fly: bool) -> RobotState:
@@ -168,7 +176,7 @@ class Controller:
             self._switch_mode("fly")
         elif not fly and s.mode in ("fly", "takeoff"):
             self._switch_mode("land")
-        c, sn = np.cos(s.yaw), np.sin(s.yaw)
+        c, sn = math.cos(s.yaw), math.sin(s.yaw)
         yaw_rate_lim = self.config.drive_yaw_rate_rps if s.mode == "drive" else self.config.fly_yaw_rate_rps
         yaw_new = s.yaw + float(np.clip(yaw_rate_rps, -yaw_rate_lim, yaw_rate_lim)) * self.dt_s
         if s.mode == "drive":
@@ -176,7 +184,7 @@ class Controller:
             cur = float(s.velocity[0] * c + s.velocity[1] * sn)
             fwd = cur + float(np.clip(fwd - cur, -self.config.drive_accel_mps2 * self.dt_s,
                                       self.config.drive_accel_mps2 * self.dt_s))
-            v_new = fwd * np.array([np.cos(yaw_new), np.sin(yaw_new), 0.0])
+            v_new = fwd * np.array([math.cos(yaw_new), math.sin(yaw_new), 0.0])
         else:
             v_world = np.array([c * v_robot[0] - sn * v_robot[1], sn * v_robot[0] + c * v_robot[1], v_robot[2]])
             if s.mode == "land":
@@ -192,7 +200,7 @@ class Controller:
         s = self.state
         if s.mode == "drive":
             v_new, yaw = self._drive_toward(np.zeros(3))
-            return self._integrate(v_new, yaw, bucket="idle" if np.linalg.norm(v_new) < 1e-6 else None)
+            return self._integrate(v_new, yaw, bucket="idle" if _norm(v_new) < 1e-6 else None)
         v_new, yaw = self._fly_toward(np.zeros(3))
         return self._integrate(v_new, yaw)
 
@@ -224,31 +232,31 @@ class Controller:
         e = err.copy()
         if mode == "drive":
             e[2] = 0.0
-        n = float(np.linalg.norm(e))
+        n = _norm(e)
         if n < POSITION_TOL_M:  # a dead band, so that a robot holding a point comes to rest
             return np.zeros(3)
         accel = self.config.drive_accel_mps2 if mode == "drive" else self.config.fly_accel_mps2
-        return e / n * min(FEEDBACK_GAIN * n, np.sqrt(2.0 * accel * n))
+        return e / n * min(FEEDBACK_GAIN * n, math.sqrt(2.0 * accel * n))
 
     def _drive_toward(self, v_cmd: np.ndarray) -> tuple[np.ndarray, float]:
         cfg, s, dt = self.config, self.state, self.dt_s
-        speed_cmd = float(np.hypot(v_cmd[0], v_cmd[1]))
+        speed_cmd = math.hypot(v_cmd[0], v_cmd[1])
         yaw = s.yaw
         if speed_cmd > 1e-3:
-            target = float(np.arctan2(v_cmd[1], v_cmd[0]))
+            target = math.atan2(v_cmd[1], v_cmd[0])
             # small corrections behind the robot (an overshoot at the goal) are driven in
             # reverse rather than by turning around, which would swing the body sideways
-            sign = -1.0 if np.cos(target - yaw) < 0 and speed_cmd < REVERSE_BELOW_MPS else 1.0
+            sign = -1.0 if math.cos(target - yaw) < 0 and speed_cmd < REVERSE_BELOW_MPS else 1.0
             if sign < 0:
-                target += np.pi
+                target += math.pi
             turn = _wrap(target - yaw)
             yaw = _wrap(yaw + float(np.clip(turn, -cfg.drive_yaw_rate_rps * dt, cfg.drive_yaw_rate_rps * dt)))
-            cos_a = np.cos(DRIVE_ALIGN_RAD)
-            speed_cmd *= sign * max((np.cos(_wrap(target - yaw)) - cos_a) / (1.0 - cos_a), 0.0)
+            cos_a = math.cos(DRIVE_ALIGN_RAD)
+            speed_cmd *= sign * max((math.cos(_wrap(target - yaw)) - cos_a) / (1.0 - cos_a), 0.0)
         speed_cmd = float(np.clip(speed_cmd, -cfg.drive_speed_mps, cfg.drive_speed_mps))
-        cur = float(s.velocity[0] * np.cos(s.yaw) + s.velocity[1] * np.sin(s.yaw))  # signed forward speed
+        cur = float(s.velocity[0] * math.cos(s.yaw) + s.velocity[1] * math.sin(s.yaw))  # signed forward speed
         speed = cur + float(np.clip(speed_cmd - cur, -cfg.drive_accel_mps2 * dt, cfg.drive_accel_mps2 * dt))
-        return speed * np.array([np.cos(yaw), np.sin(yaw), 0.0]), yaw
+        return speed * np.array([math.cos(yaw), math.sin(yaw), 0.0]), yaw
 
     def _fly_limits(self, v_cmd: np.ndarray) -> np.ndarray:
         cfg = self.config
@@ -261,8 +269,8 @@ class Controller:
         cfg, s, dt = self.config, self.state, self.dt_s
         v = self._fly_limits(v_cmd)
         yaw = s.yaw
-        if np.hypot(v[0], v[1]) > 0.2:
-            turn = _wrap(np.arctan2(v[1], v[0]) - yaw)
+        if math.hypot(v[0], v[1]) > 0.2:
+            turn = _wrap(math.atan2(v[1], v[0]) - yaw)
             yaw = _wrap(yaw + float(np.clip(turn, -cfg.fly_yaw_rate_rps * dt, cfg.fly_yaw_rate_rps * dt)))
         return v, yaw
 
@@ -277,9 +285,9 @@ class Controller:
             pos[2] = 0.0
         s.position, s.velocity, s.yaw = pos, v_new, float(yaw_new)
         bucket = bucket or s.mode
-        power = self.energy.power_w(bucket, float(np.hypot(v_new[0], v_new[1])), float(v_new[2]))
+        power = self.energy.power_w(bucket, math.hypot(v_new[0], v_new[1]), float(v_new[2]))
         s.energy_j[bucket] += power * dt
         s.time_by_mode_s[bucket] += dt
-        s.distance_m[bucket] += float(np.linalg.norm(v_new)) * dt
+        s.distance_m[bucket] += _norm(v_new) * dt
         s.time_s += dt
         return s

@@ -19,14 +19,60 @@ matching reported platforms (reference notes section 4).
 from __future__ import annotations
 
 import math
-
-from occnav.robot.config import RobotConfig
+from dataclasses import dataclass
+from typing import Protocol
 
 MODES = ("drive", "takeoff", "fly", "land", "idle")
 
 
+@dataclass(frozen=True)
+class EnergyParams:
+    # Always-on avionics, compute and sensing in both modes: a Jetson Xavier NX in its 10 W
+    # mode (NVIDIA module spec; HE-Nav's hardware list) plus a VLP-16 LiDAR at 8 W (Velodyne datasheet).
+    electronics_w: float = 18.0
+    # Rolling resistance of small rubber wheels on asphalt / concrete: 0.01-0.05 (reference
+    # notes section 4); 0.03 is the middle.
+    rolling_coeff: float = 0.03
+    # Small brushed gear-motors plus gearbox: about 50 % battery-to-wheel (reference notes section 4).
+    drive_efficiency: float = 0.5
+    # Bluff body: Cd about 1.0 on a 0.6 m x 0.3 m frontal area.
+    drive_cda_m2: float = 0.18
+    # Four 10-inch propellers: 4 * pi * 0.127^2 (reference notes section 4).
+    rotor_disk_area_m2: float = 0.2027
+    # Small rotors reach a figure of merit of 0.5-0.7 (Leishman, Principles of Helicopter
+    # Aerodynamics, ch. 2); 0.6 as in the reference notes.
+    figure_of_merit: float = 0.6
+    # ESC + brushless motor, battery to shaft (reference notes section 4).
+    motor_efficiency: float = 0.8
+    # Battery to useful climb work (motor and propulsive losses together).
+    climb_efficiency: float = 0.5
+    # Fraction of m g |v_z| recovered while descending; 0 = no credit (conservative: a 3DR
+    # Solo only saves ~10 % of hover power in descent, ArduPilot forum, reference notes section 4).
+    descent_credit: float = 0.0
+    # Quadrotor frame with the chassis below, seen edge-on in forward flight.
+    fly_cda_m2: float = 0.1
+    # Take-off and landing overheads on top of the motion itself: rotor spin-up and the
+    # ground-effect transition (take-off), flare and spin-down (landing), as seconds of
+    # hover power. Assumed values; they make a mode switch cost ~550 J and ~280 J.
+    takeoff_overhead_s: float = 2.0
+    landing_overhead_s: float = 1.0
+    air_density_kgpm3: float = 1.225  # ISA sea level
+    gravity_mps2: float = 9.81
+
+
+class EnergyConfig(Protocol):
+    """What the model reads of an `occnav.robot.config.RobotConfig` (typed structurally, so that
+    this module does not import config: config imports it for `EnergyParams` and `planner_costs`)."""
+
+    mass_kg: float
+    drive_speed_mps: float
+    fly_speed_mps: float
+    climb_rate_mps: float
+    energy: EnergyParams
+
+
 class EnergyModel:
-    def __init__(self, config: RobotConfig):
+    def __init__(self, config: EnergyConfig):
         self.config = config
         self.p = config.energy
 

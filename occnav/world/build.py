@@ -27,6 +27,12 @@ the bounds plus `GROUND_MARGIN_M` (`ground="box"`).
 
 `BuiltWorld.object_ids[i]` is the body holding `spec.objects[i]` (merged bodies repeat), so
 `zip(object_ids, spec.objects)` still works; `body_ids` lists each body once.
+
+pybullet takes at most 131072 vertices and 524288 indices in one mesh (B3_MAX_NUM_VERTICES,
+B3_MAX_NUM_INDICES; beyond them it returns -1 or raises). A class's objects are cut into chunks
+under `MAX_MESH_VERTICES` and `MAX_MESH_INDICES`, and a chunk pybullet still refuses is split in
+halves until it is taken; one object it refuses, or any negative body or shape id, is a
+`ConfigError` naming the object, never a negative id passed on.
 """
 from __future__ import annotations
 
@@ -37,13 +43,15 @@ from functools import lru_cache
 import numpy as np
 import pybullet as p
 
+from occnav.errors import ConfigError
 from occnav.world.spec import ObjectSpec, WorldSpec
 
 GROUND_MARGIN_M = 100.0
 GROUND_THICKNESS_M = 0.1
 CYLINDER_SIDES = 24
 ICO_SUBDIV = 2
-MAX_MESH_VERTICES = 100_000  # split a class into several bodies beyond this (pybullet buffer limits)
+MAX_MESH_VERTICES = 100_000  # split a class into several bodies beyond these (pybullet's limits,
+MAX_MESH_INDICES = 480_000   # 131072 vertices and 524288 indices, with a margin)
 
 
 @dataclass(frozen=True)
@@ -129,15 +137,59 @@ def object_mesh(obj: ObjectSpec) -> tuple[np.ndarray, np.ndarray]:
     return v + c, f
 
 
-def _mesh_body(objs: list[ObjectSpec], cid: int) -> int:
+def _mesh_shape(objs: list[ObjectSpec], cid: int) -> int:
+    """pybullet's collision shape id of the merged mesh, negative where it refuses it."""
     parts = [object_mesh(o) for o in objs]
     offsets = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
     verts = np.concatenate([v for v, _ in parts])
     idx = np.concatenate([f + k for (_, f), k in zip(parts, offsets)]).astype(np.int64).reshape(-1)
-    shape = p.createCollisionShape(p.GEOM_MESH, vertices=verts.tolist(), indices=idx.tolist(), physicsClientId=cid)
+    try:
+        return p.createCollisionShape(p.GEOM_MESH, vertices=verts.tolist(), indices=idx.tolist(),
+                                      physicsClientId=cid)
+    except (p.error, SystemError):  # over its buffers it raises instead of returning -1
+        return -1
+
+
+def _mesh_bodies(spec: WorldSpec, members: list[int], cid: int) -> list[tuple[int, list[int]]]:
+    """[(body id, object indices)] of one chunk; halves it while pybullet refuses the mesh."""
+    shape = _mesh_shape([spec.objects[k] for k in members], cid)
+    if shape < 0 and len(members) > 1:
+        half = len(members) // 2
+        return _mesh_bodies(spec, members[:half], cid) + _mesh_bodies(spec, members[half:], cid)
     if shape < 0:
-        raise RuntimeError(f"pybullet refused a mesh of {len(verts)} vertices")
-    return p.createMultiBody(0, shape, -1, [0, 0, 0], physicsClientId=cid)
+        _refused(spec, members[0], "collision shape")
+    return [(_checked_body(p.createMultiBody(0, shape, -1, [0, 0, 0], physicsClientId=cid), spec, members[0]),
+             members)]
+
+
+def _refused(spec: WorldSpec, i: int | None, what: str):
+    where = f"objects[{i}]" if i is not None else "ground"
+    obj = f" ({spec.objects[i].class_name} {spec.objects[i].shape})" if i is not None else ""
+    raise ConfigError(spec.source or spec.name, where, f"pybullet refused the {what}{obj}")
+
+
+def _checked_body(body: int, spec: WorldSpec, i: int | None) -> int:
+    """pybullet signals failure with a negative id; passed on, it breaks ray hits much later."""
+    if body < 0:
+        _refused(spec, i, "body or its collision shape")
+    return body
+
+
+def _chunks(spec: WorldSpec, members: list[int]) -> list[list[int]]:
+    """Consecutive runs of objects whose mesh stays under both caps."""
+    sizes = {s: (len(m[0]), m[1].size) for s, m in (("box", _box_mesh((1, 1, 1))),
+                                                    ("cylinder", _unit_prism(CYLINDER_SIDES)),
+                                                    ("sphere", _unit_icosphere(ICO_SUBDIV)))}
+    out: list[list[int]] = []
+    n_vert = n_idx = 0
+    for i in members:
+        nv, ni = sizes[spec.objects[i].shape]
+        if not out or n_vert + nv > MAX_MESH_VERTICES or n_idx + ni > MAX_MESH_INDICES:
+            out.append([])
+            n_vert = n_idx = 0
+        out[-1].append(i)
+        n_vert, n_idx = n_vert + nv, n_idx + ni
+    return out
 
 
 def _primitive_body(obj: ObjectSpec, cid: int) -> int:
@@ -147,6 +199,8 @@ def _primitive_body(obj: ObjectSpec, cid: int) -> int:
         shape = p.createCollisionShape(p.GEOM_CYLINDER, radius=obj.radius, height=obj.height, physicsClientId=cid)
     else:
         shape = p.createCollisionShape(p.GEOM_SPHERE, radius=obj.radius, physicsClientId=cid)
+    if shape < 0:
+        return shape
     quat = p.getQuaternionFromEuler([0.0, 0.0, obj.yaw])
     return p.createMultiBody(0, shape, -1, list(obj.center), quat, physicsClientId=cid)
 
@@ -154,12 +208,14 @@ def _primitive_body(obj: ObjectSpec, cid: int) -> int:
 def _ground(spec: WorldSpec, cid: int, kind: str) -> int:
     if kind == "plane":
         shape = p.createCollisionShape(p.GEOM_PLANE, planeNormal=[0, 0, 1], physicsClientId=cid)
-        return p.createMultiBody(0, shape, -1, [0, 0, 0], physicsClientId=cid)
+        return shape if shape < 0 else p.createMultiBody(0, shape, -1, [0, 0, 0], physicsClientId=cid)
     if kind != "box":
         raise ValueError(f"ground must be 'plane' or 'box', not {kind!r}")
     x0, y0, x1, y1 = spec.bounds
     half = [(x1 - x0) / 2 + GROUND_MARGIN_M, (y1 - y0) / 2 + GROUND_MARGIN_M, GROUND_THICKNESS_M / 2]
     shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
+    if shape < 0:
+        return shape
     return p.createMultiBody(0, shape, -1, [(x0 + x1) / 2, (y0 + y1) / 2, -GROUND_THICKNESS_M / 2],
                              physicsClientId=cid)
 
@@ -174,7 +230,7 @@ def build_world(spec: WorldSpec, client_id: int, merge: bool = True, mesh_round:
     """
     cid = client_id
     p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=cid)
-    g = _ground(spec, cid, ground)
+    g = _checked_body(_ground(spec, cid, ground), spec, None)
     body_class = {g: spec.ground_id}
     ids: list[int | None] = [None] * len(spec.objects)
     groups: dict[tuple[int, bool], list[int]] = {}
@@ -182,20 +238,12 @@ def build_world(spec: WorldSpec, client_id: int, merge: bool = True, mesh_round:
         if merge and (mesh_round or obj.shape == "box"):
             groups.setdefault((obj.class_id, obj.ground_like), []).append(i)
         else:
-            ids[i] = _primitive_body(obj, cid)
+            ids[i] = _checked_body(_primitive_body(obj, cid), spec, i)
             body_class[ids[i]] = obj.class_id
-    per_obj = {"box": 8, "cylinder": 2 * CYLINDER_SIDES, "sphere": len(_unit_icosphere(ICO_SUBDIV)[0])}
     for (cls, _flat), members in groups.items():
-        chunk: list[int] = []
-        n_vert = 0
-        for i in members + [None]:
-            if i is not None and n_vert + per_obj[spec.objects[i].shape] <= MAX_MESH_VERTICES:
-                chunk.append(i)
-                n_vert += per_obj[spec.objects[i].shape]
-                continue
-            body = _mesh_body([spec.objects[k] for k in chunk], cid)
-            body_class[body] = cls
-            for k in chunk:
-                ids[k] = body
-            chunk, n_vert = ([i], per_obj[spec.objects[i].shape]) if i is not None else ([], 0)
+        for chunk in _chunks(spec, members):
+            for body, objs in _mesh_bodies(spec, chunk, cid):
+                body_class[body] = cls
+                for k in objs:
+                    ids[k] = body
     return BuiltWorld(client_id=cid, body_class=body_class, ground_id=g, object_ids=tuple(ids))

@@ -7,8 +7,13 @@ within the robot radius leaves room under the ceiling: top + clearance 0.3 m + r
 (scipy.ndimage.label). Obstacles are the labelled voxels above layer 0 (layer 0 holds the ground
 and the ground-like patches, which never block). This is a feasibility check, not a planner:
 it ignores take-off/landing space and the energy of a route.
+
+The 2D column maths (`world_columns`, `disc_footprint`, `drivable_columns`, `top_within`,
+`flyable`) is public: `occnav.dataset.routes` builds its route map on the same rules.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
@@ -22,25 +27,56 @@ FLY_CLEARANCE_M = 0.3
 ROBOT_HEIGHT_M = 0.3
 
 
-def _disc(radius_m: float, voxel_m: float) -> np.ndarray:
+@dataclass(frozen=True)
+class Columns:
+    """The world grid's columns (world-aligned; cell (i, j) spans origin_xy + [i, i+1) * voxel_m)."""
+
+    low: np.ndarray         # bool [X, Y]: an obstacle voxel whose lower face is below DRIVE_CLEAR_M
+    top_m: np.ndarray       # float [X, Y]: highest obstacle surface in the column (0 where none)
+    origin_xy: np.ndarray   # min corner of cell (0, 0)
+    voxel_m: float
+
+
+def world_columns(spec: WorldSpec, voxel_m: float = 0.2) -> Columns:
+    """Obstacle columns of the world grid up to the fly ceiling (obstacles: labels above layer 0)."""
+    labels, grid = world_grid(spec, voxel_m, ceiling_m=FLY_CEILING_M)
+    v = grid.voxel_m
+    occ = labels[:, :, 1:] > 0                    # layer 0 holds the ground and flat patches
+    lower = grid.origin[2] + np.arange(1, grid.dims[2]) * v   # lower faces of layers 1..
+    tops = np.where(occ, (lower + v)[None, None, :], 0.0).max(axis=2)
+    low = occ[:, :, lower < DRIVE_CLEAR_M].any(axis=2)
+    return Columns(low=low, top_m=tops, origin_xy=grid.origin[:2].copy(), voxel_m=v)
+
+
+def disc_footprint(radius_m: float, voxel_m: float) -> np.ndarray:
+    """bool [2r+1, 2r+1]: the cells whose centres lie within `radius_m` of the middle one."""
     r = int(np.ceil(radius_m / voxel_m - 1e-9))
     i = np.arange(-r, r + 1) * voxel_m
     return i[:, None] ** 2 + i[None, :] ** 2 <= radius_m ** 2 + 1e-9
 
 
+def drivable_columns(low: np.ndarray, footprint: np.ndarray) -> np.ndarray:
+    """bool [X, Y]: no low obstacle within the footprint."""
+    return ~ndimage.binary_dilation(low, structure=footprint)
+
+
+def top_within(top_m: np.ndarray, footprint: np.ndarray) -> np.ndarray:
+    """float [X, Y]: the highest column top within the footprint (0 beyond the grid)."""
+    return ndimage.maximum_filter(top_m, footprint=footprint, mode="constant", cval=0.0)
+
+
+def flyable(top_m: np.ndarray) -> np.ndarray:
+    """bool: a robot above obstacles `top_m` high keeps its clearance under the ceiling."""
+    return top_m + FLY_CLEARANCE_M + ROBOT_HEIGHT_M <= FLY_CEILING_M + 1e-9
+
+
 def passable_cells(spec: WorldSpec, voxel_m: float = 0.2) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
     """(drivable [X, Y] bool, passable [X, Y] bool, origin xy of cell (0, 0)'s min corner)."""
-    labels, grid = world_grid(spec, voxel_m, ceiling_m=FLY_CEILING_M)
-    occ = labels[:, :, 1:] > 0
-    lower = grid.origin[2] + (np.arange(1, grid.dims[2])) * voxel_m  # lower faces of layers 1..
-    top = grid.origin[2] + (np.arange(1, grid.dims[2]) + 1) * voxel_m
-    low = np.any(occ[:, :, lower < DRIVE_CLEAR_M], axis=2)
-    col_top = np.where(occ, top[None, None, :], 0.0).max(axis=2)
-    disc = _disc(ROBOT_RADIUS_M, voxel_m)
-    drivable = ~ndimage.binary_dilation(low, structure=disc)
-    near_top = ndimage.maximum_filter(col_top, footprint=disc, mode="constant", cval=0.0)
-    flyable = near_top + FLY_CLEARANCE_M + ROBOT_HEIGHT_M <= FLY_CEILING_M + 1e-9
-    return drivable, drivable | flyable, (grid.origin[0], grid.origin[1])
+    cols = world_columns(spec, voxel_m)
+    disc = disc_footprint(ROBOT_RADIUS_M, voxel_m)
+    drivable = drivable_columns(cols.low, disc)
+    fly = flyable(top_within(cols.top_m, disc))
+    return drivable, drivable | fly, (cols.origin_xy[0], cols.origin_xy[1])
 
 
 def _cell(xy, origin, voxel_m, shape) -> tuple[int, int]:

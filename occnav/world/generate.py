@@ -12,6 +12,10 @@ are not flyable under the 2.6 m ceiling.
   that hide what stands in the lane behind them, poles, signs and fences.
 - forest: trunks with canopies, bushes, hedges and fallen logs on grass patches.
 - corridor: a maze of tall walls (dead ends hidden behind corners) with a few low, flyable walls.
+- warehouse: rows of tall shelving racks with cross aisles, pallets and low crate stacks in the
+  aisles, fenced bays. Not in any benchmark experiment: the synthetic dataset withholds it from
+  training as its zero-shot test family, so Table II measures completion of an unseen layout
+  while the navigation networks still train on all four benchmark families.
 """
 from __future__ import annotations
 
@@ -23,7 +27,9 @@ import numpy as np
 from occnav.world.connectivity import route_exists
 from occnav.world.spec import ROBOT_RADIUS_M, ObjectSpec, WorldSpec, footprint_blocked
 
-FAMILIES = ("wall-pillars", "urban", "forest", "corridor")
+FAMILIES = ("wall-pillars", "urban", "forest", "corridor", "warehouse")
+# The families the benchmark experiments draw their worlds from (and the nav networks train on).
+BENCHMARK_FAMILIES = FAMILIES[:4]
 MAX_ATTEMPTS = 50
 
 
@@ -266,8 +272,49 @@ def _corridor(rng: np.random.Generator) -> dict:
                 description="maze of tall walls with dead ends hidden behind corners and a few low walls")
 
 
+def _warehouse(rng: np.random.Generator) -> dict:
+    half = 12.0
+    objs: list[ObjectSpec] = []
+    # racks run along x in rows; each row is cut by one or two cross aisles at random places,
+    # so the way through is hidden behind the racks until the robot reaches the aisle
+    n_rows = int(rng.integers(4, 6))
+    ys = np.linspace(-half + 3.0, half - 3.0, n_rows)
+    for y in ys:
+        depth = rng.uniform(0.8, 1.2)
+        cuts = sorted(rng.uniform(-half + 5.0, half - 5.0, size=int(rng.integers(1, 3))))
+        x = -half + rng.uniform(3.0, 4.5)
+        for c in [*cuts, half - rng.uniform(3.0, 4.5)]:
+            x1 = c - rng.uniform(1.0, 1.6)
+            if x1 - x > 1.0:
+                objs.append(box("building", (x + x1) / 2, y, 0, x1 - x, depth, rng.uniform(2.8, 3.6)))
+            x = c + rng.uniform(1.0, 1.6)
+    # pallets and crate stacks in the aisles: low enough to fly over, wide enough to block
+    for _ in range(int(rng.integers(8, 15))):
+        s = rng.uniform(0.8, 1.3)
+        objs.append(box("other-vehicle", rng.uniform(-half + 3.0, half - 3.0), rng.uniform(-half + 1.0, half - 1.0),
+                        0, s, s, rng.uniform(0.4, 1.5), yaw=rng.uniform(0, np.pi / 2)))
+    # a fenced bay against one side wall, and a few columns holding the roof
+    bx = rng.uniform(-6.0, 6.0)
+    sgn = rng.choice([-1.0, 1.0])
+    objs.append(box("fence", bx, sgn * (half - 2.0), 0, rng.uniform(3.0, 6.0), 0.1, rng.uniform(1.0, 1.6)))
+    for _ in range(int(rng.integers(4, 9))):
+        objs.append(cylinder("pole", rng.uniform(-half + 2.0, half - 2.0), rng.uniform(-half + 1.0, half - 1.0),
+                             0, 0.2, 3.5))
+    for sgn in (-1.0, 1.0):  # the hall's walls
+        objs.append(box("building", sgn * (half - 0.15), 0, 0, 0.3, 2 * half, 4.0))
+        objs.append(box("building", 0, sgn * (half - 0.15), 0, 2 * half, 0.3, 4.0))
+    # 18-20 m apart, as in the other families
+    y0 = rng.uniform(-half + 2.0, half - 2.0)
+    start = (-9.0, _r(y0))
+    goal = (9.0, _r(float(np.clip(y0 + rng.uniform(-8.0, 8.0), -half + 2.0, half - 2.0))))
+    objs = _keep_clear(objs, [start, goal], ROBOT_RADIUS_M + 0.5)
+    return dict(bounds=(-half, -half, half, half), start=start, goal=goal, objects=objs, ground="parking",
+                description="warehouse: rows of tall racks with hidden cross aisles, pallets, a fenced bay")
+
+
 _BUILDERS: dict[str, Callable[..., dict]] = {
     "wall-pillars": _wall_pillars, "urban": _urban, "forest": _forest, "corridor": _corridor,
+    "warehouse": _warehouse,
 }
 
 

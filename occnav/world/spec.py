@@ -24,6 +24,18 @@ Decisions documented here because several parts rely on them:
   standing there would intersect it. Objects floating higher (canopies, signs) do not block.
   `validate` checks start and goal with the bare point; generators additionally keep
   `ROBOT_RADIUS_M` of clearance (see `footprint_blocked(..., margin_m=...)`).
+
+Limits (`validate` rejects a world beyond them with one line naming the field), so that a world
+the check accepts can also be built, voxelized and planned on:
+- at most `MAX_OBJECTS` (2000) objects;
+- bounds at most `MAX_EXTENT_M` (200 m) per side: the ground-truth grid is 0.2 m voxels over the
+  bounds (1000 x 1000 x 16 at the limit; +-1e6 m would be petabytes);
+- object sizes (box sizes, radii, heights) at most `MAX_SIZE_M` (100 m);
+- every coordinate (bounds, start, goal, centres) within +-`MAX_COORD_M` (10 km), and every
+  number finite: squares of 1e300 overflow Python floats.
+Also errors: a key given twice in one mapping of the file (YAML would keep the last silently),
+start equal to goal. An empty world (no objects) is allowed (see `worlds/empty.yaml`);
+`world_warnings` says so, for `occnav world check` to print.
 """
 from __future__ import annotations
 
@@ -43,6 +55,10 @@ OBJECT_CLASSES: tuple[str, ...] = CLASS_NAMES[1:]
 ROBOT_RADIUS_M = 0.3
 BODY_HEIGHT_M = 0.3
 GROUND_LIKE_TOP_M = 0.1
+MAX_OBJECTS = 2000
+MAX_EXTENT_M = 200.0
+MAX_SIZE_M = 100.0
+MAX_COORD_M = 10_000.0
 
 _TOP_KEYS = ("name", "bounds", "ground", "start", "goal", "objects", "description", "family", "seed")
 _REQUIRED_TOP = ("name", "bounds", "start", "goal")
@@ -198,7 +214,7 @@ def _is_number(v: Any) -> bool:
         return False
 
 
-def _vector(file, fld: str, v: Any, n: int) -> tuple[float, ...]:
+def _vector(file, fld: str, v: Any, n: int, limit: float = MAX_COORD_M) -> tuple[float, ...]:
     if not isinstance(v, (list, tuple)):
         raise ConfigError(file, fld, f"expected a list of {n} numbers, got {type(v).__name__} {v!r}")
     if len(v) != n:
@@ -206,13 +222,23 @@ def _vector(file, fld: str, v: Any, n: int) -> tuple[float, ...]:
     for x in v:
         if not _is_number(x):
             raise ConfigError(file, fld, f"expected numbers, got {x!r}")
-    return tuple(float(x) for x in v)
+    out = tuple(float(x) for x in v)
+    _at_most(file, fld, out, limit)
+    return out
 
 
-def _number(file, fld: str, v: Any) -> float:
+def _number(file, fld: str, v: Any, limit: float = MAX_COORD_M, unit: str = " m") -> float:
     if not _is_number(v):
         raise ConfigError(file, fld, f"expected a number, got {v!r}")
+    _at_most(file, fld, (float(v),), limit, unit)
     return float(v)
+
+
+def _at_most(file, fld: str, values: tuple[float, ...], limit: float, unit: str = " m") -> None:
+    """Finite numbers can still be too large to compute with (1e300 squared overflows)."""
+    big = next((x for x in values if abs(x) > limit), None)
+    if big is not None:
+        raise ConfigError(file, fld, f"{big:g} is beyond the limit of +-{limit:g}{unit} (see occnav.world.spec)")
 
 
 def _positive(file, fld: str, values: tuple[float, ...]) -> None:
@@ -224,6 +250,21 @@ def _class(file, fld: str, v: Any) -> str:
     if v not in OBJECT_CLASSES:
         raise ConfigError(file, fld, f"unknown class {v!r} (one of: {', '.join(OBJECT_CLASSES)})")
     return v
+
+
+def _check_extent(file, bounds: tuple[float, ...]) -> None:
+    """Cap the bounds: every grid over them (ground truth, map, planner) grows with the area."""
+    for axis, lo, hi in (("x", bounds[0], bounds[2]), ("y", bounds[1], bounds[3])):
+        if hi - lo > MAX_EXTENT_M:
+            raise ConfigError(file, "bounds", f"{axis} extent {hi - lo:g} m is beyond the limit of "
+                                              f"{MAX_EXTENT_M:g} m per side")
+
+
+def world_warnings(spec: WorldSpec) -> list[str]:
+    """Accepted but probably not what a user meant (printed by `occnav world check`)."""
+    if not spec.objects:
+        return ["no objects (nothing to perceive or avoid)"]
+    return []
 
 
 def _check_keys(file, where: str, d: dict, allowed, required) -> None:
@@ -251,14 +292,14 @@ def _parse_object(file, i: int, d: Any) -> ObjectSpec:
     cls = _class(file, f"{where}.class", d["class"])
     center = _vector(file, f"{where}.center", d["center"], 3)
     if shape == "box":
-        size = _vector(file, f"{where}.size", d["size"], 3)
+        size = _vector(file, f"{where}.size", d["size"], 3, MAX_SIZE_M)
         _positive(file, f"{where}.size", size)
-        yaw = _number(file, f"{where}.yaw", d.get("yaw", 0.0))
+        yaw = _number(file, f"{where}.yaw", d.get("yaw", 0.0), limit=1e6, unit=" rad")
         return ObjectSpec("box", cls, center, size=size, yaw=yaw)
-    radius = _number(file, f"{where}.radius", d["radius"])
+    radius = _number(file, f"{where}.radius", d["radius"], MAX_SIZE_M)
     _positive(file, f"{where}.radius", (radius,))
     if shape == "cylinder":
-        height = _number(file, f"{where}.height", d["height"])
+        height = _number(file, f"{where}.height", d["height"], MAX_SIZE_M)
         _positive(file, f"{where}.height", (height,))
         return ObjectSpec("cylinder", cls, center, radius=radius, height=height)
     return ObjectSpec("sphere", cls, center, radius=radius)
@@ -276,6 +317,7 @@ def parse_world(data: Any, file: str | Path | None = None) -> WorldSpec:
     bounds = _vector(file, "bounds", data["bounds"], 4)
     if not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
         raise ConfigError(file, "bounds", f"need x_min < x_max and y_min < y_max, got {list(bounds)}")
+    _check_extent(file, bounds)
     ground = _class(file, "ground", data.get("ground", "road"))
     description = data.get("description", "")
     if not isinstance(description, str):
@@ -289,10 +331,14 @@ def parse_world(data: Any, file: str | Path | None = None) -> WorldSpec:
     raw_objects = data.get("objects") or []
     if not isinstance(raw_objects, list):
         raise ConfigError(file, "objects", f"expected a list, got {type(raw_objects).__name__}")
+    if len(raw_objects) > MAX_OBJECTS:
+        raise ConfigError(file, "objects", f"{len(raw_objects)} objects, more than the limit of {MAX_OBJECTS}")
     objects = tuple(_parse_object(file, i, d) for i, d in enumerate(raw_objects))
     spec = WorldSpec(name=name, bounds=bounds, start=_vector(file, "start", data["start"], 2),
                      goal=_vector(file, "goal", data["goal"], 2), objects=objects, ground=ground,
                      description=description, family=family, seed=seed, source=file)
+    if math.dist(spec.start, spec.goal) < 1e-6:  # a trial would end before it starts
+        raise ConfigError(file, "goal", f"equals the start {list(spec.start)}")
     for key in ("start", "goal"):
         x, y = getattr(spec, key)
         if not (bounds[0] <= x <= bounds[2] and bounds[1] <= y <= bounds[3]):
@@ -301,6 +347,30 @@ def parse_world(data: Any, file: str | Path | None = None) -> WorldSpec:
         if hit is not None:
             raise ConfigError(file, key, f"({x}, {y}) lies inside objects[{hit}] ({objects[hit].class_name} {objects[hit].shape})")
     return spec
+
+
+class DuplicateKeyError(yaml.YAMLError):
+    def __init__(self, key, mark):
+        super().__init__(f"duplicate key {key!r}")
+        self.key, self.mark = key, mark
+
+
+class UniqueKeyLoader(yaml.SafeLoader):
+    """SafeLoader that refuses a key given twice in one mapping (plain YAML keeps the last);
+    raises `DuplicateKeyError` (`.key`, `.mark`). Experiment files use it too."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":  # `<<: *anchor` may override what it merges
+                continue
+            key = self.construct_object(key_node, deep=True)
+            if not isinstance(key, (str, int, float, bool)):
+                continue
+            if key in seen:
+                raise DuplicateKeyError(key, key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
 
 def load_world(path: str | Path) -> WorldSpec:
@@ -312,7 +382,10 @@ def load_world(path: str | Path) -> WorldSpec:
     except UnicodeDecodeError:
         raise ConfigError(str(path), None, "not a UTF-8 text file") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=UniqueKeyLoader)  # noqa: S506 (a SafeLoader subclass)
+    except DuplicateKeyError as err:
+        raise ConfigError(str(path), str(err.key), f"duplicate key at line {err.mark.line + 1} "
+                                                   "(YAML would keep the last one silently)") from None
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

@@ -36,10 +36,12 @@ from functools import lru_cache
 
 import numpy as np
 
+from occnav.errors import ConfigError
 from occnav.grid import GridSpec
 from occnav.world.spec import WorldSpec
 
 _EPS = 1e-6
+MAX_GRID_VOXELS = 256_000_000  # uint8: 256 MB; the 200 m world limit at 0.2 m voxels needs 16 M
 _BOX, _CYL, _SPH = 0, 1, 2
 _SHAPE_CODE = {"box": _BOX, "cylinder": _CYL, "sphere": _SPH}
 _THIN_CYL, _THIN_SPH, _THIN_BOX = 1 / math.sqrt(2), math.sqrt(3) / 2, math.sqrt(2)  # x voxel_m
@@ -184,6 +186,9 @@ def world_grid_spec(spec: WorldSpec, voxel_m: float = 0.2, ceiling_m: float = 3.
     x0, y0, x1, y1 = spec.bounds
     z0 = -voxel_m / 2
     n = [max(1, math.ceil((hi - lo) / voxel_m - 1e-6)) for lo, hi in ((x0, x1), (y0, y1), (z0, ceiling_m))]
+    if math.prod(n) > MAX_GRID_VOXELS:  # a spec built in code skips the world file's extent limit
+        raise ConfigError(spec.source or spec.name, "bounds", f"a {n[0]} x {n[1]} x {n[2]} grid of {voxel_m} m "
+                          f"voxels is beyond the limit of {MAX_GRID_VOXELS:.0e} voxels")
     lims = tuple((lo, lo + k * voxel_m) for lo, k in zip((x0, y0, z0), n))
     return GridSpec(lims=lims, voxel_m=voxel_m)  # type: ignore[arg-type]
 

@@ -20,17 +20,17 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import OccRWKVError
+
 KITTI_DIMS = (256, 256, 32)
 VOXEL_EXTS = (".bin", ".invalid", ".occluded", ".label")
 
 
-class SSCDataError(Exception):
+class SSCDataError(OccRWKVError):
     """A missing or malformed dataset file; `str()` is one line."""
 
     def __init__(self, file: str | os.PathLike | None, field: str | None, message: str):
-        self.file, self.field, self.message = (str(file) if file else None), field, message
-        where = ": ".join(p for p in (self.file, field) if p)
-        super().__init__(f"{where}: {message}" if where else message)
+        super().__init__(file, field, message)
 
 
 def _read(path, dtype) -> np.ndarray:

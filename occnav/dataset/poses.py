@@ -1,0 +1,79 @@
+"""Robot poses of a sequence: the start facing the goal, then poses sampled along the start ->
+goal route and a random route (driving, and flying for a fraction of them)."""
+from __future__ import annotations
+
+import numpy as np
+
+from occnav.dataset.config import DatasetConfig
+from occnav.dataset.routes import RouteMap, random_route, route_map, shortest_route
+
+
+def sample_poses(rmap: RouteMap, routes: list[np.ndarray], counts: list[int], config: DatasetConfig,
+                 rng: np.random.Generator, goals: list | None = None) -> np.ndarray:
+    """[K, 4] robot poses (x, y, z, yaw) along the routes: stratified in arc length, offset
+    across the route, heading along it with noise (or, for a `goal_facing_fraction` of the poses
+    of a route with a goal in `goals`, towards that goal); flying where the route flies and for a
+    `fly_fraction` of the rest."""
+    from occnav.world import connectivity as C
+
+    out = []
+    lo, hi = config.fly_altitude_m
+    goals = goals if goals is not None else [None] * len(routes)
+    for route, k, goal in zip(routes, counts, goals):
+        if k == 0:
+            continue
+        seg = np.hypot(*np.diff(route, axis=0).T) if len(route) > 1 else np.zeros(0)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        length = s[-1]
+        s_k = (np.arange(k) + rng.random(k)) / k * length
+        for sk in s_k:
+            p = np.array([np.interp(sk, s, route[:, 0]), np.interp(sk, s, route[:, 1])])
+            a = np.array([np.interp(sk - 1.0, s, route[:, 0]), np.interp(sk - 1.0, s, route[:, 1])])
+            b = np.array([np.interp(sk + 1.0, s, route[:, 0]), np.interp(sk + 1.0, s, route[:, 1])])
+            d = b - a
+            heading = float(np.arctan2(d[1], d[0])) if np.hypot(*d) > 1e-6 else float(rng.uniform(-np.pi, np.pi))
+            if goal is not None and rng.random() < config.goal_facing_fraction:
+                to_goal = np.asarray(goal, dtype=float) - p
+                if np.hypot(*to_goal) > 1.0:
+                    heading = float(np.arctan2(to_goal[1], to_goal[0]))
+            normal = np.array([-np.sin(heading), np.cos(heading)])
+            q = p + normal * rng.normal(0.0, config.lateral_noise_m)
+            yaw = heading + rng.normal(0.0, config.heading_noise_rad)
+            fly = rng.random() < config.fly_fraction
+            alt = rng.uniform(lo, hi)
+            ok = rmap.fly_safe if fly else rmap.drive_safe
+            if not ok[rmap.cell(q)]:
+                q = p
+            if not rmap.passable[rmap.cell(q)]:   # a diagonal step's corner: take its vertex
+                q = route[int(np.argmin(np.hypot(*(route - p).T)))]
+            ij = rmap.cell(q)
+            if fly and not rmap.fly_safe[ij]:    # under a canopy, say: drive
+                fly = False
+            fly = fly or not rmap.drive_ok[ij]   # the route flies here
+            z = 0.0
+            if fly:
+                top = float(rmap.top_m[ij] if rmap.fly_safe[ij] else rmap.top_route_m[ij])
+                z = float(min(max(top + alt, top + C.FLY_CLEARANCE_M), config.max_robot_z_m))
+            out.append((q[0], q[1], z, float(np.arctan2(np.sin(yaw), np.cos(yaw)))))
+    return np.array(out, dtype=np.float64).reshape(-1, 4)
+
+
+def sequence_poses(spec, config: DatasetConfig, frames: int, rng: np.random.Generator) -> np.ndarray:
+    """[K, 4] robot poses: most along the start -> goal route, the rest along a random route."""
+    rmap = route_map(spec, config)
+    main = shortest_route(rmap, spec.start, spec.goal)
+    # the generators guarantee a route; without one, stay at the start (never inside a wall)
+    routes = [main if main is not None else np.array([spec.start, spec.start], dtype=float)]
+    extra = random_route(rmap, rng) if frames >= 4 else None
+    if extra is not None:
+        routes.append(extra)
+    # the trial's first plan is made here, facing the goal (the heading a trial starts with)
+    n_start = 1 if frames >= 4 else 0
+    rest = frames - n_start
+    n_main = rest if extra is None else int(np.ceil(rest * 0.6))
+    poses = sample_poses(rmap, routes, [n_main, rest - n_main], config, rng, goals=[spec.goal, None])
+    if n_start:
+        yaw0 = float(np.arctan2(spec.goal[1] - spec.start[1], spec.goal[0] - spec.start[0]))
+        yaw0 += float(rng.normal(0.0, 0.1))
+        poses = np.concatenate([[[spec.start[0], spec.start[1], 0.0, yaw0]], poses])
+    return poses

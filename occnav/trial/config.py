@@ -1,0 +1,123 @@
+"""`TrialConfig`: every setting of a trial (the `trial:` mapping of an experiment file)."""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+from occnav.configio import check_types, load_dataclass, read_yaml
+from occnav.errors import ConfigError
+from occnav.mapping import MapConfig
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    lidar: str = "VLP16"                 # preset in occnav.lidar
+    lidar_h_res: int | None = None       # override the preset's azimuth steps (coarser = faster)
+    lidar_range_m: float | None = None   # override the preset's max range
+    lidar_noise_std_m: float = 0.0
+    lidar_threads: int = 1               # pybullet rayTestBatch threads (1 inside a pool)
+    lidar_rate_hz: float = 10.0
+    # Perception input: a scan at the preset's full azimuth resolution over the half revolution
+    # facing the grid (what `occnav dataset` trains on), cast at each perception tick for
+    # modules that read their input; True: the regular mapping scan instead.
+    perception_uses_map_scan: bool = False
+    perception_period_s: float = 0.5
+    replan_period_s: float = 1.0
+    control_dt_s: float = 0.05
+    goal_tolerance_m: float = 0.5
+    time_limit_s: float = 120.0          # sim s; `none` may explore along a 20 m wall first
+    max_planning_failures: int = 5
+    retry_s: float = 0.2
+    planner: str | None = None           # None: the planners package's measured default
+    # a wall-clock safety net per plan, not a budget: plans are bounded by iterations, so a
+    # trial's row is the same on any machine; a plan the net cut is counted in the row
+    # (`planner_deadline_hits`), the sign that a row may not reproduce
+    planner_time_budget_s: float = 30.0
+    planner_iterations: int | None = None
+    unknown_policy: str = "optimistic"
+    flight_ceiling_m: float = 2.6        # highest bottom-of-body height the planner may use
+    planning_margin_m: float = 0.1       # added to the robot radius for planning (tracking error)
+    # a periodic replan replaces a still-valid path only if it saves this fraction of the
+    # remaining path's energy: sampling planners return a different route each call, and
+    # switching every second makes the robot dither between them
+    replan_improvement: float = 0.05
+    # the world ends at its bounds: the planner map's outer ring of voxels is an obstacle, so
+    # that no optimistic (unknown = free) route squeezes past a wall's end along the map edge
+    fence_world_bounds: bool = True
+    # a new path that leaves the robot's current direction of motion by more than this angle
+    # starts from the robot's braking point instead (the straight stop along its velocity is
+    # prepended): a moving robot cannot follow a path from rest at its current position, and
+    # its overshoot would cross space the planner never checked
+    brake_turn_deg: float = 30.0
+    escape_radius_m: float = 1.0         # start inside the inflated map: plan from the nearest valid point
+    # >= robot radius + planning margin + one voxel (the inflation reach) + half a voxel diagonal:
+    # a cleared disc smaller than that still lets an inflated prediction cover the goal cell
+    prediction_clear_radius_m: float = 0.8
+    # Fusion of predictions into the planner's map (see occnav/trial/perceiving.py):
+    # a predicted voxel enters only if the module's p(occupied) reaches this; None: the
+    # module's own threshold (a shipped network's, chosen on validation frames), 0: every
+    # voxel its labels mark. Modules without probabilities (oracle, user modules) are not gated.
+    prediction_min_confidence: float | None = None
+    # when the completed map has no path, plan on the observed map (and count it in the row)
+    # instead of failing: a hallucinated wall may slow a trial, never end it
+    fallback_to_observed: bool = True
+    # while on such a fallback path, retry the completed map this often (not every cycle)
+    fallback_retry_s: float = 3.0
+    latency_mode: bool = False
+    robot: str | None = None             # robot YAML; None: occnav/configs/robot.yaml
+    map: MapConfig = field(default_factory=MapConfig)
+    trajectory_dt_s: float = 0.5         # decimation of the trajectory kept in the row
+
+    def __post_init__(self):
+        check_types(self, "trial")  # wrong YAML types fail here, naming the field, not inside a trial
+        positive = ("lidar_rate_hz", "perception_period_s", "replan_period_s", "control_dt_s", "goal_tolerance_m",
+                    "time_limit_s", "planner_time_budget_s", "retry_s", "trajectory_dt_s", "flight_ceiling_m",
+                    "fallback_retry_s")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ConfigError(None, f"trial.{name}", f"must be > 0, got {getattr(self, name)!r}")
+        if self.max_planning_failures < 1:
+            raise ConfigError(None, "trial.max_planning_failures", "must be >= 1")
+        c = self.prediction_min_confidence
+        if c is not None and not 0.0 <= c <= 1.0:
+            raise ConfigError(None, "trial.prediction_min_confidence", f"must be in [0, 1] or null, got {c!r}")
+        if self.unknown_policy not in ("optimistic", "pessimistic"):
+            raise ConfigError(None, "trial.unknown_policy", "must be optimistic or pessimistic")
+        if self.planner is not None:
+            from planners.search import PLANNERS  # lazy: only a named planner needs OMPL loaded
+
+            if self.planner not in PLANNERS:
+                raise ConfigError(None, "trial.planner",
+                                  f"unknown planner {self.planner!r} (one of: {', '.join(PLANNERS)})")
+
+    @classmethod
+    def from_dict(cls, data: dict | None, file: str | None = None) -> "TrialConfig":
+        """From a YAML mapping (an experiment's `trial:`): unknown fields and wrong types, the
+        nested `map:` included, fail naming the file and `trial.field`."""
+        return load_dataclass(cls, data, file, "trial")
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> "TrialConfig":
+        data = read_yaml(path) or {}
+        if not isinstance(data, dict):
+            raise ConfigError(str(path), None, "must be a mapping")
+        return cls.from_dict(data.get("trial", data), str(path))
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["map"]["predicted_exclude_classes"] = list(d["map"]["predicted_exclude_classes"])
+        return d
+
+    def lidar_config(self, full_resolution: bool = False):
+        """The mapping LiDAR; `full_resolution`: the preset's own azimuth steps (perception)."""
+        import occnav.lidar as lidar
+
+        base = getattr(lidar, self.lidar.upper(), None)
+        if not isinstance(base, lidar.LidarConfig):
+            raise ConfigError(None, "trial.lidar", f"unknown LiDAR preset {self.lidar!r} (VLP16, HDL64)")
+        changes = {"num_threads": self.lidar_threads, "range_noise_std_m": self.lidar_noise_std_m}
+        if self.lidar_h_res and not full_resolution:
+            changes["h_res"] = int(self.lidar_h_res)
+        if self.lidar_range_m:
+            changes["range_m"] = (base.range_m[0], float(self.lidar_range_m))
+        return replace(base, **changes)

@@ -1,0 +1,81 @@
+"""Perceiving: the perception module on its clock, and how its output enters the map.
+
+Every `perception_period_s` the module completes the local grid of the latest scan (a fresh
+full-resolution scan for modules that read their input). Its prediction reaches the planner's
+map only through these rules, so that a wrong prediction can slow a trial but never trap it:
+- confidence: a network's voxel counts only if its p(occupied) = 1 - p(empty) reaches the
+  threshold (`TrialConfig.prediction_min_confidence`, by default the module's own, chosen on
+  validation frames: see `occnav eval --choose-threshold`);
+- observed wins: predictions fill only voxels the robot has never observed (`MapConfig`),
+  so a voxel seen free stays free;
+- the robot's own column and the goal's are never covered (`prediction_clear_radius_m`);
+- the planner falls back to the observed map when the completed one has no path
+  (`occnav.trial.replanning`).
+In `latency_mode` a prediction takes effect its measured run time (sim s) after its input.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from occnav.trial.sensing import EPS_S
+
+
+def confidence_threshold(module, cfg) -> float:
+    """The p(occupied) a predicted voxel needs: the config's, else the module's, else 0."""
+    if cfg.prediction_min_confidence is not None:
+        return float(cfg.prediction_min_confidence)
+    return float(getattr(module, "confidence_threshold", None) or 0.0)
+
+
+def gate(completion, threshold: float) -> np.ndarray:
+    """uint8 labels with the voxels below `threshold` p(occupied) set empty."""
+    labels = completion.labels
+    if threshold <= 0 or completion.probs is None:
+        return labels
+    probs = np.asarray(completion.probs)
+    return np.where(1.0 - probs[0] >= threshold, labels, 0).astype(np.uint8)
+
+
+class Perceiving:
+    def __init__(self, module, cfg, goal):
+        self.module, self.cfg, self.goal = module, cfg, np.asarray(goal, dtype=np.float64)
+        self.uses_input = getattr(module, "uses_input", True) and not cfg.perception_uses_map_scan
+        self.threshold = confidence_threshold(module, cfg)
+        if self.threshold > 0 and hasattr(module, "with_probs"):
+            module.with_probs = True   # the gate needs the softmax the map alone would skip
+        self.next_s = 0.0
+        self.latencies_s: list[float] = []
+        self.pending = None        # latency mode: (apply_at_s, labels, grid pose)
+        self.fuse_wall_s = 0.0
+
+    def tick(self, t: float, robot, sensing) -> bool:
+        """Run the module if due and fuse what is ready; True if the predicted layer changed."""
+        changed = False
+        position = robot.state.position
+        if sensing.scan is not None and t >= self.next_s - EPS_S:
+            scan = sensing.perception_scan(robot) if self.uses_input else sensing.scan
+            points, occupancy, pose = sensing.map.local_input(scan, self.module.grid)
+            t0 = time.perf_counter()
+            completion = self.module.complete(scan, occupancy, points, pose)
+            self.latencies_s.append(time.perf_counter() - t0)
+            labels = gate(completion, self.threshold)
+            sensing.wall_s["perception"] += time.perf_counter() - t0
+            if self.cfg.latency_mode:
+                self.pending = (t + self.latencies_s[-1], labels, pose)
+            else:
+                self._fuse(sensing.map, labels, pose, position)
+                changed = True
+            self.next_s += self.cfg.perception_period_s
+        if self.pending is not None and t >= self.pending[0] - EPS_S:
+            self._fuse(sensing.map, self.pending[1], self.pending[2], position)
+            self.pending, changed = None, True
+        return changed
+
+    def _fuse(self, vmap, labels, pose, position) -> None:
+        t0 = time.perf_counter()
+        vmap.insert_prediction(labels, self.module.grid, pose)
+        vmap.clear_predicted_near(position, self.cfg.prediction_clear_radius_m)
+        vmap.clear_predicted_near(self.goal, self.cfg.prediction_clear_radius_m)
+        self.fuse_wall_s += time.perf_counter() - t0

@@ -1,0 +1,262 @@
+"""Replanning: the planner's view of the map, the path being tracked, and when to change it.
+
+- The map the planner sees: the voxel map (observed + fused predictions), its outer ring fenced
+  (the world ends at its bounds), inflated by the robot; rebuilt only when its blocked voxels
+  change (most scans only turn unknown into free).
+- When: every `replan_period_s`, when the new map invalidates the rest of the path, or when the
+  path ends short of the goal. A periodic plan replaces a still-valid path only if it saves
+  `replan_improvement` of the remaining energy (sampling planners return a different route each
+  call; switching every second makes the robot dither).
+- From where: a new path that turns away from the robot's motion starts at its braking point;
+  a start inside the inflated margin plans from the nearest valid point (escape).
+- Fallback: when the completed map has no path but the observed map (no predictions) has one,
+  the robot follows that path, validated against the observed map only, so that new predictions
+  do not invalidate it each cycle; the completed map is tried again every `fallback_retry_s`.
+  Only when the observed map has no path either does a planning failure count.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from occnav.robot import AIRBORNE
+from occnav.trial.sensing import EPS_S
+from planners import (InflatedGrid, PlanRequest, PlanResult, blocked_mask, fence, first_invalid_segment,
+                      path_is_valid, plan, remaining_energy)
+
+
+class _PlannerMap:
+    """One inflated planner map (completed or observed-only), rebuilt when its obstacles change."""
+
+    def __init__(self, with_predictions: bool):
+        self.with_predictions = with_predictions
+        self.inflated: InflatedGrid | None = None
+        self.blocked = None
+
+    def refresh(self, request: PlanRequest, unknown_policy: str) -> bool:
+        """Rebuild from `request.grid` if its blocked voxels changed; True if rebuilt."""
+        blocked = blocked_mask(request.grid, unknown_policy)
+        if self.inflated is not None and np.array_equal(blocked, self.blocked):
+            return False
+        self.inflated, self.blocked = InflatedGrid.from_request(request), blocked
+        return True
+
+
+class Replanner:
+    def __init__(self, cfg, robot_cfg, vmap, goal, seed: int, log=None):
+        self.cfg, self.robot_cfg, self.map, self.log = cfg, robot_cfg, vmap, log
+        self.goal = tuple(float(v) for v in goal)
+        self.seed = int(seed)
+        self.costs, self.limits = robot_cfg.planner_costs(), robot_cfg.planner_limits()
+        self.completed, self.observed = _PlannerMap(True), _PlannerMap(False)
+        self.path: PlanResult | None = None
+        self.path_t0 = 0.0
+        self.on_fallback = False        # the path was planned on the observed map
+        self.map_dirty = True
+        self.next_plan_s = 0.0
+        self.next_completed_try_s = 0.0
+        self.pending = None             # latency mode: (apply_at_s, PlanResult)
+        self.failures = 0               # consecutive
+        self.replans = self.plan_failures = self.fallback_plans = self.deadline_hits = 0
+        self.latencies_s: list[float] = []
+        self.inflate_wall_s = 0.0        # planner-map rebuilds (profiles only)
+
+    # ---- the planner's view -----------------------------------------------------------
+    def request(self, position, mode: str, with_predictions: bool = True) -> PlanRequest:
+        grid, origin, voxel = self.map.planner_grid("keep", with_predictions=with_predictions)
+        if self.cfg.fence_world_bounds:
+            fence(grid)
+        c, r = self.cfg, self.robot_cfg
+        return PlanRequest(grid=grid, origin=origin, voxel_m=voxel, start=tuple(float(v) for v in position),
+                           goal=self.goal, costs=self.costs, limits=self.limits,
+                           robot_radius_m=r.radius_m + c.planning_margin_m, robot_height_m=r.height_m,
+                           start_mode=mode, time_budget_s=c.planner_time_budget_s, unknown_policy=c.unknown_policy,
+                           planner=c.planner, seed=self.seed * 1000 + self.replans + self.plan_failures,
+                           ceiling_m=c.flight_ceiling_m, goal_tolerance_m=c.goal_tolerance_m,
+                           max_iterations=c.planner_iterations)
+
+    def _refresh(self, pm: _PlannerMap, position, mode: str) -> bool:
+        return pm.refresh(self.request(position, mode, pm.with_predictions), self.cfg.unknown_policy)
+
+    def _basis(self) -> _PlannerMap:
+        return self.observed if self.on_fallback else self.completed
+
+    # ---- one control step -------------------------------------------------------------
+    def tick(self, t: float, robot) -> str | None:
+        """Replan if due; returns the failure message when the trial must end, else None."""
+        if self.pending is not None and t >= self.pending[0] - EPS_S:
+            self._adopt(robot, self.pending[1], t, self.pending[2])
+            self.pending = None
+        s = robot.state
+        mode = "fly" if s.mode in AIRBORNE else "drive"
+        fresh = False
+        if self.map_dirty:
+            t0 = time.perf_counter()
+            fresh = self._refresh(self.completed, s.position, mode)
+            if self.on_fallback:
+                fresh = self._refresh(self.observed, s.position, mode)
+            self.map_dirty = False
+            self.inflate_wall_s += time.perf_counter() - t0
+        periodic = t >= self.next_plan_s - EPS_S
+        need = periodic or (self.path is not None and robot.controller.path_done)
+        invalid = False
+        if self.path is not None and fresh and self.pending is None and not robot.controller.path_done:
+            invalid = not path_is_valid(self.path, self._basis().inflated, t - self.path_t0)
+            need = need or invalid
+            if invalid and self.log is not None:
+                self._log_invalid(t)
+        if not need or self.pending is not None:
+            return None
+        return self._replan(t, robot, s, mode, periodic, invalid)
+
+    def _replan(self, t, robot, s, mode, periodic, invalid) -> str | None:
+        try_completed = not self.on_fallback or t >= self.next_completed_try_s - EPS_S
+        res, on_fallback = None, self.on_fallback
+        if try_completed:
+            res, on_fallback = self._plan_on(self.completed, s, mode), False
+        if (res is None or not res.success) and self.cfg.fallback_to_observed and self._predictions_block():
+            self._refresh(self.observed, s.position, mode)
+            fb = self._plan_on(self.observed, s, mode)
+            if fb.success or res is None:
+                res, on_fallback = fb, True
+            if fb.success:
+                self.fallback_plans += 1
+                self.next_completed_try_s = t + self.cfg.fallback_retry_s
+        if res is None:   # on a fallback path whose predictions have gone: back to the completed map
+            res, on_fallback = self._plan_on(self.completed, s, mode), False
+        if self.log is not None:
+            self._log_plan(t, s, periodic, invalid, res, on_fallback)
+        if res.success and self._keep_current(t, robot, res, invalid, on_fallback):
+            self.next_plan_s, self.failures = t + self.cfg.replan_period_s, 0
+            return None
+        if res.success:
+            self.replans += 1
+            self.failures = 0
+            self.next_plan_s = t + self.cfg.replan_period_s
+            if self.cfg.latency_mode:
+                self.pending = (t + res.planning_time_s, res, on_fallback)
+            else:
+                self._adopt(robot, res, t, on_fallback)
+            return None
+        self.plan_failures += 1
+        self.failures += 1
+        self.next_plan_s = t + self.cfg.retry_s
+        if self.path is None or not path_is_valid(self.path, self._basis().inflated, t - self.path_t0):
+            self.path = None
+            self._hold(robot)
+        if self.failures >= self.cfg.max_planning_failures:
+            return res.message
+        return None
+
+    def _plan_on(self, pm: _PlannerMap, s, mode: str) -> PlanResult:
+        res = _plan_with_escape(lambda pos, m: self.request(pos, m, pm.with_predictions), pm.inflated,
+                                s.position, mode, self.cfg.escape_radius_m, self.robot_cfg.drive_speed_mps)
+        if res.success and self.path is not None and self.cfg.brake_turn_deg < 180:
+            res = _brake_first(res, lambda pos, m: self.request(pos, m, pm.with_predictions), pm.inflated, s,
+                               mode, self.robot_cfg, self.cfg.brake_turn_deg)
+        self.latencies_s.append(res.planning_time_s)
+        self.deadline_hits += int(res.deadline_hit)
+        return res
+
+    def _predictions_block(self) -> bool:
+        """Do the fused predictions add any obstacle to the planner's map?"""
+        return bool(self.map.predicted_obstacles().any())
+
+    def _keep_current(self, t, robot, res, invalid, on_fallback) -> bool:
+        """The keep-or-replace rule: keep a still-valid path unless `res` saves enough energy.
+        A completed-map plan always replaces a fallback path the completed map rules out."""
+        if self.path is None or invalid or robot.controller.path_done:
+            return False
+        if self.on_fallback and not on_fallback:
+            if not path_is_valid(self.path, self.completed.inflated, t - self.path_t0):
+                return False
+        old = remaining_energy(self.path, t - self.path_t0, self.costs)
+        return res.energy_j >= (1.0 - self.cfg.replan_improvement) * old
+
+    def _adopt(self, robot, res: PlanResult, t: float, on_fallback: bool) -> None:
+        self.path, self.path_t0, self.on_fallback = res, t, on_fallback
+        robot.set_path(res)
+
+    def _hold(self, robot) -> None:
+        pos = robot.state.position.copy()
+        robot.set_path(PlanResult(success=True, waypoints=pos[None, :], times_s=np.zeros(1), modes=[]))
+
+    # ---- logging (debugging only) -----------------------------------------------------
+    def _log_invalid(self, t: float) -> None:
+        bad = first_invalid_segment(self.path, self._basis().inflated, t - self.path_t0)
+        if bad is not None:
+            k, a, b = bad
+            self.log(f"  invalid at t={t:.2f}: segment {k}: {np.round(a, 2).tolist()} -> {np.round(b, 2).tolist()}")
+
+    def _log_plan(self, t, s, periodic, invalid, res, on_fallback) -> None:
+        wp = np.round(np.asarray(res.waypoints)[:4], 2).tolist() if res.success else []
+        old = remaining_energy(self.path, t - self.path_t0, self.costs) if self.path is not None else None
+        self.log(f"t={t:.2f} pos={np.round(s.position, 2).tolist()} yaw={s.yaw:.2f} mode={s.mode} "
+                 f"E={s.total_energy_j:.0f} periodic={periodic} invalid={invalid} ok={res.success} "
+                 f"fallback={on_fallback} E_new={res.energy_j:.0f} E_old={old} wp={wp} "
+                 f"modes={list(res.modes)[:4]} msg={res.message}")
+
+
+def _plan_with_escape(request, inflated, position, mode, escape_radius_m, speed_mps):
+    """Plan from `position`; if it lies in the inflated map (the robot drifted into the safety
+    margin, or a new obstacle appeared next to it), plan from the nearest valid point within
+    `escape_radius_m` (rings at half-voxel steps, 16 bearings) and prepend the short move
+    there: the real body still has clearance, only the margin is violated."""
+    res = plan(request(position, mode), grid=inflated)
+    if res.success or not res.message.startswith("start invalid") or escape_radius_m <= 0:
+        return res
+    v = inflated.voxel_m
+    radii = np.arange(v / 2, escape_radius_m + 1e-9, v / 2)
+    ang = np.arange(16) * (2 * np.pi / 16)
+    cand = np.repeat(np.asarray(position, dtype=np.float64)[None, :], len(radii) * len(ang), axis=0)
+    cand[:, 0] += np.repeat(radii, len(ang)) * np.tile(np.cos(ang), len(radii))
+    cand[:, 1] += np.repeat(radii, len(ang)) * np.tile(np.sin(ang), len(radii))
+    ok = np.flatnonzero(inflated.is_valid(cand))
+    if len(ok) == 0:
+        return res
+    esc = cand[ok[0]]
+    res2 = plan(request(esc, mode), grid=inflated)
+    res2.planning_time_s += res.planning_time_s
+    res2.deadline_hit |= res.deadline_hit
+    if not res2.success:
+        return res2
+    dt = float(np.linalg.norm(esc - position)) / (0.5 * speed_mps)
+    res2.waypoints = np.vstack([np.asarray(position, dtype=np.float64)[None, :], res2.waypoints])
+    res2.times_s = np.concatenate([[0.0], np.asarray(res2.times_s) + dt])
+    res2.modes = [mode] + list(res2.modes)
+    return res2
+
+
+def _brake_first(res, request, inflated, state, mode, robot_cfg, turn_deg: float):
+    """`res`, or a plan from the robot's braking point with the stop prepended when `res`
+    turns away from the current velocity by more than `turn_deg` (or changes height first)."""
+    v = np.asarray(state.velocity, dtype=np.float64).copy()
+    if mode == "drive":
+        v[2] = 0.0
+    speed = float(np.linalg.norm(v))
+    if speed < 0.2:
+        return res
+    pos = np.asarray(state.position, dtype=np.float64)
+    w = np.asarray(res.waypoints, dtype=np.float64)
+    far = np.flatnonzero(np.linalg.norm(w - pos, axis=1) >= 0.3)
+    if len(far):
+        d = (w[far[0]] - pos) / np.linalg.norm(w[far[0]] - pos)
+        if float(d @ v) / speed >= math.cos(math.radians(turn_deg)):
+            return res
+    accel = robot_cfg.drive_accel_mps2 if mode == "drive" else robot_cfg.fly_accel_mps2
+    stop_m = speed * speed / (2.0 * accel)
+    stop = pos + v / speed * stop_m
+    stop[2] = max(stop[2], 0.0)
+    if not inflated.is_valid(stop[None])[0] or not inflated.segment_valid(pos, stop):
+        return res
+    res2 = plan(request(stop, mode), grid=inflated)
+    res2.planning_time_s += res.planning_time_s
+    res2.deadline_hit |= res.deadline_hit
+    if not res2.success:
+        return res
+    res2.waypoints = np.vstack([pos[None, :], res2.waypoints])
+    res2.times_s = np.concatenate([[0.0], np.asarray(res2.times_s) + 2.0 * stop_m / speed])
+    res2.modes = [mode] + list(res2.modes)
+    return res2

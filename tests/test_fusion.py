@@ -1,0 +1,140 @@
+"""Predictions enter the map only in ways that cannot trap the robot; the degraded oracle."""
+import numpy as np
+import pytest
+
+from occnav.grid import GridSpec
+from occrwkv.data.labels import CLASS_ID
+from occnav.perception import Completion, PerceptionModule, make_module, parse_name
+from occnav.trial import TrialConfig, run_trial
+from occnav.trial.perceiving import gate
+
+TINY = TrialConfig(lidar_h_res=120, lidar_rate_hz=5.0, time_limit_s=40.0, planner_iterations=200)
+GRID = GridSpec(lims=((0.0, 6.4), (-3.2, 3.2), (-0.1, 3.1)), voxel_m=0.2)
+EMPTY = """name: small-empty
+bounds: [-4, -3, 4, 3]
+start: [-3.0, 0.0]
+goal: [3.0, 0.0]
+objects: []
+"""
+PILLAR = EMPTY.replace("objects: []", "objects:\n  - {shape: box, class: building, center: [0.5, 0.0, 0.5], "
+                                      "size: [0.6, 2.0, 1.0]}").replace("small-empty", "small-pillar")
+
+
+class HallucinatedWall(PerceptionModule):
+    """Predicts a wall 3.2 m high across the whole local grid, 1.5 m ahead: no way round it, nor
+    over it, on the completed map."""
+
+    name = "hallucinated-wall"
+    grid = GRID
+    uses_input = False
+
+    def complete(self, scan, local_occupancy, points_grid, pose):
+        labels = np.zeros(self.grid.dims, dtype=np.uint8)
+        labels[7:9, :, 1:] = CLASS_ID["building"]
+        return Completion(labels=labels)
+
+
+@pytest.fixture()
+def worlds(tmp_path):
+    (tmp_path / "empty.yaml").write_text(EMPTY)
+    (tmp_path / "pillar.yaml").write_text(PILLAR)
+    return tmp_path
+
+
+# observed_wins off: the wall then covers space the robot has seen free too, so the completed map
+# has no path at any time (with it on, the robot would drive through the holes the scans carve)
+WALLED = TrialConfig(**{**TINY.__dict__, "map": type(TINY.map)(observed_wins=False)})
+
+
+def test_a_hallucinated_wall_across_the_grid_is_no_planning_failure(worlds):
+    row = run_trial(str(worlds / "empty.yaml"), HallucinatedWall(), 0, WALLED)
+    assert row["status"] == "success" and row["plan_failures"] == 0
+    assert row["fallback_plans"] >= 1
+    # the fallback path is kept while predictions keep coming: no replan every perception cycle
+    assert row["replans"] < row["perception_calls"] / 2
+
+
+def test_without_the_fallback_the_same_wall_ends_the_trial(worlds):
+    cfg = TrialConfig(**{**WALLED.__dict__, "fallback_to_observed": False})
+    row = run_trial(str(worlds / "empty.yaml"), HallucinatedWall(), 0, cfg)
+    assert row["status"] == "planning_failure" and row["fallback_plans"] == 0
+
+
+@pytest.mark.parametrize("world", ["empty.yaml", "pillar.yaml"])
+def test_degraded_oracle_ends_equal_oracle_and_none(worlds, world):
+    keys = ("status", "movement_time_s", "energy_j", "replans")
+    path = str(worlds / world)
+    full = run_trial(path, "oracle:recall=1,fp=0", 0, TINY)
+    assert {k: full[k] for k in keys} == {k: v for k, v in run_trial(path, "oracle", 0, TINY).items() if k in keys}
+    blind = run_trial(path, "oracle:recall=0,fp=0", 0, TINY)
+    assert {k: blind[k] for k in keys} == {k: v for k, v in run_trial(path, "none", 0, TINY).items() if k in keys}
+    assert blind["perception"] == "oracle:recall=0,fp=0"
+
+
+def test_degraded_oracle_keeps_the_asked_fractions_the_same_from_every_pose():
+    from occnav.world.spec import parse_world
+    import yaml
+
+    spec = parse_world(yaml.safe_load(PILLAR.replace("size: [0.6, 2.0, 1.0]", "size: [3.0, 4.0, 2.0]")), "t")
+    full = make_module("oracle")
+    half = make_module("oracle:recall=0.5,fp=0.1")
+    full.reset(spec)
+    half.reset(spec)
+    pose = (-3.0, 0.0, 0.0, 0.0)
+    truth = full.complete(None, None, None, pose).labels
+    got = half.complete(None, None, None, pose).labels
+    occ = truth > 0
+    kept = (got[occ] == truth[occ]).mean()
+    assert 0.45 < kept < 0.55
+    added = ((got > 0) & ~occ)[:, :, 1:].sum() / (~occ)[:, :, 1:].sum()
+    assert 0.09 < added < 0.11
+    assert np.array_equal(got, half.complete(None, None, None, pose).labels)   # deterministic
+
+
+@pytest.mark.parametrize("bad, msg", [("oracle:recall=2", "recall must be in"), ("oracle:speed=1", "is not one of"),
+                                      ("none:fp=0.1", "no parameters"), ("oracle:recall=x", "must be a number")])
+def test_bad_module_parameters_are_one_line_errors(bad, msg):
+    from occnav.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=msg):
+        make_module(bad)
+
+
+def test_names_parse_into_registered_module_and_parameters():
+    assert parse_name("oracle:recall=0.5,fp=0.02") == ("oracle", {"recall": 0.5, "fp": 0.02})
+    assert parse_name("my.pkg:Module") == ("my.pkg:Module", {})
+
+
+def test_confidence_gate_drops_unsure_voxels():
+    probs = np.zeros((20, 2, 1, 1), dtype=np.float32)
+    b = CLASS_ID["building"]
+    probs[0, 0], probs[b, 0] = 0.4, 0.6      # p(occupied) 0.6
+    probs[0, 1], probs[b, 1] = 0.05, 0.95    # p(occupied) 0.95
+    labels = np.array([[[b]], [[b]]], dtype=np.uint8)
+    out = gate(Completion(labels=labels, probs=probs), 0.9)
+    assert out[0, 0, 0] == 0 and out[1, 0, 0] == b
+    assert np.array_equal(gate(Completion(labels=labels, probs=None), 0.9), labels)   # no probs: no gate
+
+
+def test_device_auto_falls_back_to_the_cpu(monkeypatch):
+    import torch
+
+    from occrwkv.device import DeviceError, resolve_device
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert resolve_device("auto") == "cpu"
+    with pytest.raises(DeviceError, match="CUDA is not available"):
+        resolve_device("cuda")
+
+
+def test_trial_replay_is_written_from_the_cli(worlds, tmp_path):
+    from PIL import Image
+
+    from occnav.cli import main
+
+    out = tmp_path / "t"
+    rc = main(["trial", "--world", str(worlds / "pillar.yaml"), "--perception", "oracle", "--out", str(out),
+               "--animate", "--animate-every", "2.0"])
+    assert rc == 0
+    gif = Image.open(out / "replay.gif")
+    assert gif.n_frames >= 3     # a frame every 2 sim s of a trial of more than 6 s
