@@ -13,6 +13,8 @@ from __future__ import annotations
 import os
 
 
+# The same few lines as occrwkv/errors.py on purpose: importing them from there would run
+# occrwkv/__init__.py, which imports torch, and `import occnav` must stay light.
 def error_line(file: str | os.PathLike | None, field: str | None, message: str) -> str:
     """"FILE: FIELD: message", leaving out the parts that are not set."""
     where = ": ".join(p for p in (str(file) if file else None, field) if p)

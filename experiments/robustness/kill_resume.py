@@ -108,6 +108,19 @@ def running_key(pid: int) -> str | None:
     return None
 
 
+def stale_marks(base: Path) -> list[Path]:
+    """$TMPDIR/occnav-running-* folders (occnav.bench's notes of running trials) that name a
+    trial of this run's worlds: a bench killed with -9 cannot remove its folder."""
+    out = []
+    for d in Path(tempfile.gettempdir()).glob("occnav-running-*"):
+        try:
+            if any(str(base) in f.read_text(encoding="utf-8", errors="replace") for f in d.iterdir()):
+                out.append(d)
+        except OSError:
+            pass
+    return out
+
+
 def count_rows(path: Path) -> int:
     try:
         with open(path, "rb") as f:
@@ -244,6 +257,10 @@ def scenario_whole(occnav, exp, base: Path, workers, timeout, kill_at: int) -> d
     info["rows_before_resume"] = count_rows(out / "trials.jsonl")
     info["errors_before_resume"] = sum(r.get("status") == "error" for r in read_rows(out / "trials.jsonl")[0])
     info["calls"].append(("bench --resume", wait(start_bench(occnav, exp, out, workers, True, log), timeout)))
+    stale = stale_marks(base)
+    info["stale_marks_dirs"] = [str(d) for d in stale]
+    for d in stale:  # left by the killed bench; removed so that runs do not pile them up
+        shutil.rmtree(d, ignore_errors=True)
     return info
 
 
@@ -329,8 +346,13 @@ def main(argv=None) -> int:
             extra.append(f"{len(r['keys_with_several_rows'])} keys with several rows")
         if r["unreadable_lines"]:
             extra.append(f"{r['unreadable_lines']} unreadable lines")
+        if r.get("stale_marks_dirs"):
+            extra.append(f"{len(r['stale_marks_dirs'])} $TMPDIR/occnav-running-* folders left by the kill (removed)")
         if r.get("left_running"):
             extra.append(f"processes left running: {r['left_running']}")
+        if name == "whole-sweep" and r["rows_before_resume"] >= len(ref):
+            extra.append("every row was written before the kill landed: nothing was left to lose "
+                         "(use a larger sweep or a smaller --kill-at)")
         if r["lost"]:
             extra.append(f"lost: {', '.join(map(str, r['lost'][:3]))}")
         print(f"{name}: " + "; ".join(extra))
