@@ -10,9 +10,9 @@ worker), "ray" (optional extra `occnav[ray]`: one task per trial, the same rows)
 Rows are appended to DIR/trials.jsonl as trials finish, one whole JSON line each, flushed and
 fsynced, so an interrupt or a crash leaves only whole lines. A row's `key` hashes (world,
 seed, perception, checkpoint, trial config); `resume=True` skips keys already in the file,
-except infrastructure error rows, which it runs again (`rerun_errors`: "infrastructure", the
-default; "all": trial errors too, say after fixing a module; "none": keep every error row). A
-trial error is kept by default because a rerun of the same trial raises the same way.
+except error rows, which it runs again (`rerun_errors`: "all", the default; "infrastructure":
+only trials whose worker died, keeping trials that raised, which would raise the same way
+again; "none": keep every error row).
 A trial that raises becomes a row with `success: false, status: "error", error_kind: "trial",
 error: "..."`. A worker process that dies (killed, out of memory, a segfault in native code)
 breaks the whole pool: the pool is rebuilt and every trial it lost runs again, so a death
@@ -351,7 +351,7 @@ def _json_default(o):
 RERUN_ERRORS = ("infrastructure", "all", "none")
 
 
-def finished_keys(path: Path, rerun_errors: str = "infrastructure") -> set[str]:
+def finished_keys(path: Path, rerun_errors: str = "all") -> set[str]:
     """Keys of the rows in the file, less the error rows to run again (see the module doc).
     Malformed lines are skipped with a warning (occnav.report.iter_rows)."""
     from occnav.report import error_kind, is_error, iter_rows
@@ -383,10 +383,10 @@ def _repair_tail(path: Path) -> None:
 
 def run_bench(exp: Experiment, out: str | Path = "results/table3", workers: int | None = None,
               backend: str = "pool", resume: bool = False, report: bool = True, progress: bool = True,
-              rerun_errors: str = "infrastructure") -> list[dict]:
+              rerun_errors: str = "all") -> list[dict]:
     """Run the sweep; returns the rows produced in this call. Builds the report at the end.
     resume: skip the trials already in OUT/trials.jsonl, except the error rows `rerun_errors`
-    names ("infrastructure": a worker died; "all"; "none")."""
+    names ("all", the default; "infrastructure": only where a worker died; "none")."""
     check_seed(exp.seed, "seed")
     check_workers(workers)
     out = check_out_dir(out)

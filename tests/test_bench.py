@@ -50,16 +50,18 @@ def test_raising_module_gives_a_failed_row_and_resume_skips_done(world, tmp_path
     bad = by[f"{__name__}:Exploding"]
     assert not bad["success"] and bad["status"] == "error" and "boom in perception" in bad["error"]
     assert (out / "table.md").exists() and len(_lines(out / "trials.jsonl")) == 2
-    # resume: nothing left to do
-    assert run_bench(exp, out, workers=0, resume=True, progress=False, report=False) == []
+    # resume: the error row runs again by default; keeping error rows, nothing is left to do
+    again = run_bench(exp, out, workers=0, resume=True, progress=False, report=False)
+    assert [r["perception"] for r in again] == [f"{__name__}:Exploding"]
+    assert run_bench(exp, out, workers=0, resume=True, progress=False, report=False, rerun_errors="none") == []
     # a crash left half a line; one more seed: only its two trials run, the file stays whole lines
     with open(out / "trials.jsonl", "a") as fh:
         fh.write('{"key": "half')
     more = dataclasses.replace(exp, trials_per_world=2)
-    new = run_bench(more, out, workers=0, resume=True, progress=False, report=False)
+    new = run_bench(more, out, workers=0, resume=True, progress=False, report=False, rerun_errors="none")
     assert sorted(r["seed"] for r in new) == [1, 1]
     lines = _lines(out / "trials.jsonl")
-    assert len(lines) == 4 and len({r["key"] for r in lines}) == 4
+    assert len(lines) == 5 and len({r["key"] for r in lines}) == 4
 
 
 def test_keys_depend_on_config_and_unknown_module_fails_fast(world, tmp_path):

@@ -113,7 +113,7 @@ def test_malformed_lines_are_skipped_with_a_warning_naming_them(world, tmp_path,
     assert "trials.jsonl:2: skipped" in capsys.readouterr().err
 
 
-def test_resume_reruns_trial_errors_on_request_and_exit_code_follows_remaining_errors(world, tmp_path, capsys):
+def test_resume_reruns_error_rows_unless_kept_and_exit_code_follows_remaining_errors(world, tmp_path, capsys):
     f = tmp_path / "e.yaml"
     f.write_text(f"name: e\nworlds: [{world}]\nperception: [none, '{__name__}:Raises']\ntrial: {TINY_YAML}\n")
     out = str(tmp_path / "x")
@@ -121,9 +121,9 @@ def test_resume_reruns_trial_errors_on_request_and_exit_code_follows_remaining_e
     assert main(args) == 1
     n_lines = lambda: len((tmp_path / "x" / "trials.jsonl").read_text().splitlines())
     assert n_lines() == 2
-    assert main(args + ["--resume"]) == 1 and n_lines() == 2           # a trial error is kept by default
     assert main(args + ["--resume", "--keep-errors"]) == 1 and n_lines() == 2
-    assert main(args + ["--resume", "--rerun-errors"]) == 1 and n_lines() == 3  # ran again, raised again
+    assert main(args + ["--resume", "--keep-trial-errors"]) == 1 and n_lines() == 2  # only dead workers rerun
+    assert main(args + ["--resume"]) == 1 and n_lines() == 3           # by default: ran again, raised again
     assert "1 of 2 trials ended in an error" in capsys.readouterr().err
 
 

@@ -19,11 +19,11 @@ def register(subparsers) -> None:
     p.add_argument("--workers", type=int, default=None, help="processes (default: CPU count; 0: in this process)")
     p.add_argument("--backend", choices=("pool", "ray"), default="pool")
     p.add_argument("--resume", action="store_true",
-                   help="skip trials already in OUT/trials.jsonl; rows of trials whose worker died run again")
+                   help="skip trials already in OUT/trials.jsonl; error rows run again")
     errs = p.add_mutually_exclusive_group()
     errs.add_argument("--keep-errors", action="store_true", help="with --resume: keep every error row")
-    errs.add_argument("--rerun-errors", action="store_true",
-                      help="with --resume: run trials that raised again too (e.g. after fixing a module)")
+    errs.add_argument("--keep-trial-errors", action="store_true",
+                      help="with --resume: run again only trials whose worker died, keep those that raised")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
@@ -37,7 +37,7 @@ def run(args) -> int:
     check_workers(args.workers)
     if args.seed is not None:
         check_seed(args.seed)
-    for flag, on in (("--keep-errors", args.keep_errors), ("--rerun-errors", args.rerun_errors)):
+    for flag, on in (("--keep-errors", args.keep_errors), ("--keep-trial-errors", args.keep_trial_errors)):
         if on and not args.resume:
             raise ConfigError(None, flag, "only means something with --resume")
     check_out_dir(args.out)  # creates nothing: a bad experiment below leaves no folder behind
@@ -66,7 +66,7 @@ def run(args) -> int:
 
     run_bench(exp, args.out, workers=args.workers, backend=args.backend, resume=args.resume,
               report=False, progress=not args.no_progress,
-              rerun_errors="none" if args.keep_errors else "all" if args.rerun_errors else "infrastructure")
+              rerun_errors="none" if args.keep_errors else "infrastructure" if args.keep_trial_errors else "all")
     from occnav.report import build_report, is_error, load_rows
 
     print(build_report(args.out, plots=not args.no_plots))
@@ -76,6 +76,6 @@ def run(args) -> int:
     errors = sum(1 for r in rows if is_error(r))
     if errors:
         print(f"occnav bench: {errors} of {len(rows)} trials ended in an error (see the 'error' field "
-              f"of their rows in {args.out}/trials.jsonl; --resume --rerun-errors runs them again)", file=sys.stderr)
+              f"of their rows in {args.out}/trials.jsonl; --resume runs them again)", file=sys.stderr)
         return 1
     return 0
