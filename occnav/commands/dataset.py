@@ -46,8 +46,11 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from occnav.dataset import DatasetConfig, generate_dataset
 
+    from occnav.bench import check_out_dir
+
     if args.workers < 1:
         raise ConfigError(None, "--workers", "must be at least 1")
+    check_out_dir(args.out)   # before hours of generation, not after
     config = DatasetConfig(
         families=args.families, worlds=args.worlds, frames_per_world=args.frames_per_world,
         seed=args.seed, val_worlds=args.val_worlds, test_worlds=args.test_worlds,

@@ -62,6 +62,10 @@ def run(args) -> int:
     if args.threads < 1:
         raise ConfigError(None, "--threads", f"must be at least 1, got {args.threads}")
     args.device = check_device(args.device)
+    if args.json:
+        from occnav.bench import check_out_file
+
+        check_out_file(args.json, "--json")   # before the evaluation, not after it
     if args.choose_threshold:
         return _choose_threshold(args)
     if args.write_predictions is not None:

@@ -67,8 +67,11 @@ def run(args) -> int:
 
     from occnav.commands.eval import check_device
 
+    from occnav.bench import check_out_dir
+
     config = train_config_of(args)
     config = config.replace(device=check_device(config.device))
+    check_out_dir(args.out)   # a run folder that cannot be made fails now, not at the first checkpoint
     result = train(args.model, args.config, args.data, args.out, config)
     state = "stopped early (resume with --resume)" if result.stopped_early else "done"
     best = "-" if result.best_score is None else f"{result.best_score:.4f}"
