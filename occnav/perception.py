@@ -152,11 +152,11 @@ class DegradedOracle(OraclePerception):
         g = self.grid
         centres = g.centers().reshape(-1, 3)
         world = transform_points(pose_matrix(*pose), centres)
-        u = self._uniform(np.floor(world / g.voxel_m).astype(np.int64)).reshape(g.dims)
+        cells = np.floor(world / g.voxel_m).astype(np.int64)
+        u = self._uniform(cells).reshape(g.dims)
         out = np.where((truth > 0) & (u < self.recall), truth, 0).astype(np.uint8)
-        # a second, independent draw for the false positives (u is reused for the kept truth)
-        v = self._uniform(np.floor(world / g.voxel_m).astype(np.int64) + np.array([7919, 104729, 1299709])
-                          ).reshape(g.dims)
+        # a second, independent draw for the false positives: the same hash at shifted cells
+        v = self._uniform(cells + np.array([7919, 104729, 1299709])).reshape(g.dims)
         add = (truth == 0) & (v < self.fp)
         add[:, :, 0] = False       # the ground layer: a false positive there is not an obstacle
         out[add] = self.fp_id
