@@ -2,9 +2,9 @@
 
 The unit of work is a task dict {world, perception, seed, checkpoint, config, key} that
 `run_task` turns into one flat row; everything (pybullet, OMPL, models) is built inside the
-worker, nothing unpicklable crosses processes. Backends: "pool" (stdlib ProcessPoolExecutor,
-spawn; its initializer pins torch and pybullet to one thread and loads the networks once per
-worker), "ray" (optional extra `occnav[ray]`: one task per trial, the same rows), or
+worker, nothing unpicklable crosses processes. Backends: "pool" (`occnav.parallel`: spawned
+worker processes; their initializer pins torch and pybullet to one thread and loads the networks
+once per worker), "ray" (optional extra `occnav[ray]`: one task per trial, the same rows), or
 `workers=0`: in this process (debugging, tests).
 
 Rows are appended to DIR/trials.jsonl as trials finish, one whole JSON line each, flushed and
@@ -15,11 +15,12 @@ only trials whose worker died, keeping trials that raised, which would raise the
 again; "none": keep every error row).
 A trial that raises becomes a row with `success: false, status: "error", error_kind: "trial",
 error: "..."`. A worker process that dies (killed, out of memory, a segfault in native code)
-breaks the whole pool: the pool is rebuilt and every trial it lost runs again, so a death
-never turns queued trials into rows. The trials that were running when a worker died are
+breaks the whole pool: `occnav.parallel` rebuilds it and runs every trial it lost again, so a
+death never turns queued trials into rows. The trials that were running when a worker died are
 suspects: they run again last, one worker at a time, so that a death is then theirs alone; a
 trial whose worker dies `MAX_WORKER_DEATHS` (2) times becomes an error row with
-`error_kind: "infrastructure"`. The report keeps error rows out of the navigation results.
+`error_kind: "infrastructure"`, and so does a trial whose row cannot come back from its worker.
+The report keeps error rows out of the navigation results.
 
 Experiment file (YAML; every key optional except `worlds`):
     name: table3
@@ -34,27 +35,25 @@ Experiment file (YAML; every key optional except `worlds`):
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
-import shutil
 import tempfile
 import time
-from collections import Counter
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
-import multiprocessing as mp
 
 import yaml
 from tqdm import tqdm
 
+from occnav import parallel
 from occnav.errors import ConfigError
 from occnav.trial import TrialConfig
 
 DEFAULT_EXPERIMENT = Path(__file__).resolve().parent.parent / "experiments" / "table3.yaml"
 MAX_WORKER_DEATHS = 2  # a trial whose worker died this often is an error row, not retried again
+MAX_TRIALS_PER_WORLD = 10_000  # seeds per world in one sweep (`--trials`, `trials_per_world`)
 _EXP_KEYS = ("name", "description", "worlds", "perception", "checkpoints", "trials_per_world", "seed", "trial")
 
 
@@ -103,16 +102,21 @@ def _world_ids(spec, file: str) -> list[str]:
 def load_experiment(path: str | Path | None = None) -> Experiment:
     path = Path(path) if path else DEFAULT_EXPERIMENT
     file = str(path)
-    from occnav.world.spec import DuplicateKeyError, UniqueKeyLoader
+    from occrwkv.configio import unique_key_loader, yaml_problem
 
+    loader, duplicate = unique_key_loader()
     try:
-        data = yaml.load(path.read_text(encoding="utf-8"), Loader=UniqueKeyLoader)  # noqa: S506 (safe)
+        data = yaml.load(path.read_text(encoding="utf-8"), Loader=loader)  # noqa: S506 (a SafeLoader)
     except FileNotFoundError:
         raise ConfigError(file, None, "experiment file not found") from None
-    except DuplicateKeyError as err:
+    except OSError as err:
+        raise ConfigError(file, None, f"cannot read: {err.strerror or err}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(file, None, "not a UTF-8 text file") from None
+    except duplicate as err:
         raise ConfigError(file, str(err.key), f"duplicate key at line {err.mark.line + 1}") from None
-    except yaml.YAMLError as err:
-        raise ConfigError(file, None, f"malformed YAML: {err}") from None
+    except yaml.YAMLError as err:  # one line: PyYAML's own message quotes the text over several
+        raise ConfigError(file, None, yaml_problem(err)) from None
     if not isinstance(data, dict):
         raise ConfigError(file, None, "must be a mapping")
     for k in data:
@@ -125,9 +129,11 @@ def load_experiment(path: str | Path | None = None) -> Experiment:
         perc = [p.strip() for p in perc.split(",")]
     if not isinstance(perc, list) or not perc or not all(isinstance(p, str) and p for p in perc):
         raise ConfigError(file, "perception", "must be a list of perception module names")
+    check_perception_names(perc, "perception", file)
     n = data.get("trials_per_world", 1)
     if not isinstance(n, int) or isinstance(n, bool) or n < 1:
         raise ConfigError(file, "trials_per_world", "must be a positive integer")
+    check_trials(n, "trials_per_world", file)
     seed = data.get("seed", 0)
     if not isinstance(seed, int) or isinstance(seed, bool):
         raise ConfigError(file, "seed", f"must be an integer, got {seed!r}")
@@ -148,10 +154,10 @@ def load_experiment(path: str | Path | None = None) -> Experiment:
         if ":" not in w and not Path(w).is_absolute() and not Path(w).exists() and (root / w).exists():
             w = str(root / w)
         worlds.append(w)
+    config = TrialConfig.from_dict(trial, file)
     return Experiment(name=str(data.get("name", path.stem)), worlds=tuple(worlds), perception=tuple(perc),
                       checkpoints=tuple(sorted((str(k), str(v)) for k, v in ckpts.items())),
-                      trials_per_world=n, seed=seed,
-                      trial=TrialConfig.from_dict(trial, file))
+                      trials_per_world=n, seed=seed, trial=config)
 
 
 # ---- up-front checks: the commands run them before any simulation ------------------------
@@ -160,6 +166,30 @@ def check_seed(seed: int, field: str = "--seed", file: str | None = None) -> int
     if seed < 0:
         raise ConfigError(file, field, f"must be >= 0 (numpy seeds are non-negative), got {seed}")
     return seed
+
+
+def check_trials(n: int, field: str = "--trials", file: str | None = None) -> int:
+    """Trials (seeds) per world: at least 1 and at most MAX_TRIALS_PER_WORLD, so that a typo of
+    a few digits fails now instead of building a task list that never ends."""
+    if n < 1:
+        raise ConfigError(file, field, f"must be at least 1, got {n}")
+    if n > MAX_TRIALS_PER_WORLD:
+        raise ConfigError(file, field, f"at most {MAX_TRIALS_PER_WORLD} trials per world, got {n}")
+    return n
+
+
+def check_perception_names(names, field: str = "--perception", file: str | None = None) -> tuple[str, ...]:
+    """A non-empty list of module names, none empty and none twice (the same trials would run
+    twice and count twice in the report)."""
+    names = tuple(names)
+    if not any(names):
+        raise ConfigError(file, field, "no perception module given (e.g. none,oracle)")
+    for i, name in enumerate(names):
+        if not name:
+            raise ConfigError(file, field, f"an empty module name (item {i + 1} of {len(names)})")
+        if name in names[:i]:
+            raise ConfigError(file, field, f"'{name}' given twice")
+    return names
 
 
 def check_workers(workers: int | None) -> None:
@@ -197,6 +227,18 @@ def check_out_dir(path: str | Path, field: str = "--out") -> Path:
     return path
 
 
+def check_rows_file(path: str | Path, field: str | None = None) -> Path:
+    """OUT/trials.jsonl, if it exists, must be a readable and writable regular file: the sweep
+    appends to it (--resume) or keeps it as a .bak, and a folder of that name is neither."""
+    path = Path(path)
+    if path.exists() or path.is_symlink():
+        if not path.is_file():
+            raise ConfigError(str(path), field, "exists and is not a regular file (the sweep's rows file)")
+        if not os.access(path, os.R_OK | os.W_OK):
+            raise ConfigError(str(path), field, "exists and is not readable and writable")
+    return path
+
+
 def check_out_file(path: str | Path, field: str = "--out") -> Path:
     """Like `check_out_dir` for a file: not a folder, and its folder can be made and written."""
     path = Path(path)
@@ -209,9 +251,34 @@ def check_out_file(path: str | Path, field: str = "--out") -> Path:
 
 
 # ---- tasks and rows -----------------------------------------------------------------
-def config_hash(config: TrialConfig, checkpoint: str | None) -> str:
-    blob = json.dumps({"trial": config.to_dict(), "checkpoint": checkpoint}, sort_keys=True, default=str)
-    return hashlib.sha1(blob.encode()).hexdigest()[:12]
+def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None = None) -> str:
+    """The part of a task's key that is not (world, seed, perception). `module`: what else the
+    module's output depends on (its weights, its fusion threshold); None for modules without
+    weights, so that their keys, and `--resume` over older rows, stay as they were."""
+    blob = {"trial": config.to_dict(), "checkpoint": checkpoint}
+    if module is not None:
+        blob["module"] = module
+    return hashlib.sha1(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+@functools.lru_cache(maxsize=None)
+def _file_sha1(path: str, size: int, mtime_ns: int) -> str:
+    return hashlib.sha1(Path(path).read_bytes()).hexdigest()[:12]
+
+
+def module_fingerprint(perception: str, checkpoint: str | None) -> dict | None:
+    """{weights, threshold} of a network module: a retrained checkpoint or a re-chosen threshold
+    must not let `--resume` keep rows of the old one. None for modules that load no weights."""
+    from occnav.perception import REGISTRY, fusion_threshold, parse_name
+
+    base, _ = parse_name(perception)
+    reg = REGISTRY.get(base)
+    path = Path(checkpoint) if checkpoint else (reg.checkpoint if reg is not None else None)
+    if path is None or not path.is_file():
+        return None
+    st = path.stat()
+    return {"weights": _file_sha1(str(path.resolve()), st.st_size, st.st_mtime_ns),
+            "threshold": fusion_threshold(path)}
 
 
 def make_tasks(exp: Experiment) -> list[dict]:
@@ -221,7 +288,7 @@ def make_tasks(exp: Experiment) -> list[dict]:
             seed = exp.seed + i
             for perc in exp.perception:
                 ckpt = exp.checkpoint_for(perc)
-                h = config_hash(exp.trial, ckpt)
+                h = config_hash(exp.trial, ckpt, module_fingerprint(perc, ckpt))
                 key = f"{world}|{seed}|{perc}|{h}"
                 tasks.append({"world": world, "perception": perc, "seed": seed, "checkpoint": ckpt,
                               "config": exp.trial.to_dict(), "config_hash": h, "key": key})
@@ -255,14 +322,11 @@ def error_row(task: dict, kind: str, message: str) -> dict:
 
 
 _WORKER_READY = False
-_MARKS_DIR: str | None = None
 
 
-def init_worker(preload: list[tuple[str, str | None]] = (), marks_dir: str | None = None) -> None:
-    """One thread per worker for torch and pybullet; load the networks once. `marks_dir`: where
-    `_pool_task` notes the trial this worker is running (see `_pool_pass`)."""
-    global _WORKER_READY, _MARKS_DIR
-    _MARKS_DIR = marks_dir
+def init_worker(preload: list[tuple[str, str | None]] = ()) -> None:
+    """One thread per worker for torch and pybullet; load the networks once."""
+    global _WORKER_READY
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
         import torch
@@ -280,17 +344,6 @@ def init_worker(preload: list[tuple[str, str | None]] = (), marks_dir: str | Non
     _WORKER_READY = True
 
 
-def _pool_task(task: dict) -> dict:
-    """run_task in a pool worker, after noting its key in MARKS_DIR/<pid>: if a worker dies, the
-    notes tell the trials it was running from those still queued. A file per worker, replaced
-    atomically, needs no lock that a killed worker could leave held."""
-    if _MARKS_DIR:
-        tmp = Path(_MARKS_DIR) / f"{os.getpid()}.tmp"
-        tmp.write_text(task["key"], encoding="utf-8")
-        os.replace(tmp, tmp.with_suffix(""))
-    return run_task(task)
-
-
 def _ray_task(task: dict, preload) -> dict:
     if not _WORKER_READY:
         init_worker(preload)
@@ -301,6 +354,14 @@ def check_perception(exp: Experiment) -> None:
     """Fail fast, in the main process, on unknown modules or missing checkpoints."""
     from occnav.perception import BUILTIN, REGISTRY, parse_name
 
+    check_perception_names(exp.perception, "perception")
+    for name, _ in exp.checkpoints:  # a checkpoint no trial reads would be ignored silently
+        if name not in exp.perception:
+            base, _ = parse_name(name)
+            known = base in REGISTRY or ":" in name
+            why = ("a module this sweep does not run (perception: " + ", ".join(exp.perception) + ")" if known
+                   else f"an unknown module (one of {', '.join(BUILTIN)} or 'pkg.mod:Class')")
+            raise ConfigError(None, "checkpoints", f"'{name}' is {why}")
     for name in exp.perception:
         ckpt = exp.checkpoint_for(name)
         check_checkpoint(name, ckpt)
@@ -388,8 +449,10 @@ def run_bench(exp: Experiment, out: str | Path = "results/table3", workers: int 
     resume: skip the trials already in OUT/trials.jsonl, except the error rows `rerun_errors`
     names ("all", the default; "infrastructure": only where a worker died; "none")."""
     check_seed(exp.seed, "seed")
+    check_trials(exp.trials_per_world, "trials_per_world")
     check_workers(workers)
     out = check_out_dir(out)
+    check_rows_file(out / "trials.jsonl")
     check_perception(exp)
     check_worlds(exp)
     out.mkdir(parents=True, exist_ok=True)
@@ -419,12 +482,9 @@ def run_bench(exp: Experiment, out: str | Path = "results/table3", workers: int 
             _run_ray(tasks, workers, preload, emit)
         elif backend != "pool":
             raise ConfigError(None, "backend", f"must be pool or ray, got {backend!r}")
-        elif workers <= 0:
-            init_worker(preload)
-            for t in tasks:
-                emit(run_task(t))
         else:
-            _run_pool(tasks, workers, preload, emit)
+            parallel.run(run_task, tasks, workers, on_result=lambda i, result: emit(_pool_row(tasks[i], result)),
+                         initializer=init_worker, initargs=(preload,), max_deaths=MAX_WORKER_DEATHS)
     finally:
         bar.close()
         writer.close()
@@ -435,61 +495,14 @@ def run_bench(exp: Experiment, out: str | Path = "results/table3", workers: int 
     return rows
 
 
-def _run_pool(tasks, workers, preload, emit) -> None:
-    """Pool passes until every task has a row (see the module doc on dead workers)."""
-    deaths: Counter = Counter()
-    queue = list(tasks)
-    while queue:
-        # suspects go last and alone, so that a second death is charged to the right trial
-        fresh = [t for t in queue if not deaths[t["key"]]]
-        batch, n = (fresh, workers) if fresh else (queue, 1)
-        keys = {t["key"] for t in batch}
-        queue = [t for t in queue if t["key"] not in keys]
-        lost, started = _pool_pass(batch, n, preload, emit)
-        # nothing had started (a worker died loading): every lost trial is charged, so this ends
-        charged = started or {t["key"] for t in lost}
-        for t in lost:
-            deaths[t["key"]] += t["key"] in charged
-            if deaths[t["key"]] >= MAX_WORKER_DEATHS:
-                emit(error_row(t, "infrastructure", f"BrokenProcessPool: the worker process died {deaths[t['key']]} "
-                                                    "times running this trial (killed, out of memory or a crash)"))
-            else:
-                queue.append(t)
-
-
-def _pool_pass(tasks, workers, preload, emit) -> tuple[list[dict], set[str]]:
-    """One pool over `tasks`: emits the rows it gets; returns the tasks lost to a dead worker
-    and the keys of those among them that had started."""
-    marks = Path(tempfile.mkdtemp(prefix="occnav-running-"))
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                             initializer=init_worker, initargs=(preload, str(marks)))
-    lost: list[dict] = []
-    try:
-        pending = {}
-        for i, t in enumerate(tasks):
-            try:
-                pending[ex.submit(_pool_task, t)] = t
-            except BrokenProcessPool:  # it broke while we were still submitting
-                lost += tasks[i:]
-                break
-        while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                task = pending.pop(fut)
-                try:
-                    emit(fut.result())
-                except BrokenProcessPool:
-                    lost.append(task)
-                except Exception as err:  # the row could not come back (e.g. it does not pickle)
-                    emit(error_row(task, "infrastructure", f"{type(err).__name__}: {err}"))
-    except BaseException:
-        ex.shutdown(wait=False, cancel_futures=True)
-        shutil.rmtree(marks, ignore_errors=True)
-        raise
-    ex.shutdown(wait=True)
-    running = {f.read_text(encoding="utf-8") for f in marks.iterdir() if f.suffix != ".tmp"}
-    shutil.rmtree(marks, ignore_errors=True)
-    return lost, running & {t["key"] for t in lost}
+def _pool_row(task: dict, result) -> dict:
+    """The row of a trial, or the error row for a trial that `occnav.parallel` could not run."""
+    if not isinstance(result, parallel.Failed):
+        return result
+    if result.error is not None:  # run_task catches the trial's errors: its row did not come back
+        return error_row(task, "infrastructure", f"{type(result.error).__name__}: {result.error}")
+    return error_row(task, "infrastructure", f"BrokenProcessPool: the worker process died {result.deaths} "
+                                             "times running this trial (killed, out of memory or a crash)")
 
 
 def _run_ray(tasks, workers, preload, emit) -> None:

@@ -34,21 +34,29 @@ FUSION_FILE = WEIGHTS_DIR / "fusion.yaml"
 
 
 def fusion_threshold(checkpoint: Path) -> float | None:
-    """The recorded p(occupied) threshold of a shipped checkpoint (None: none recorded)."""
+    """The recorded p(obstacle) threshold of a shipped checkpoint (None: none recorded)."""
     import yaml
 
     if checkpoint.resolve().parent != WEIGHTS_DIR.resolve() or not FUSION_FILE.is_file():
         return None
     entry = (yaml.safe_load(FUSION_FILE.read_text()) or {}).get(checkpoint.name)
-    return None if not entry else float(entry["p_occupied_min"])
+    if not entry:
+        return None
+    if not isinstance(entry, dict) or not isinstance(entry.get("p_obstacle_min"), (int, float)):
+        raise ConfigError(str(FUSION_FILE), f"{checkpoint.name}.p_obstacle_min",
+                          "missing or not a number (occnav eval --choose-threshold records it)")
+    return float(entry["p_obstacle_min"])
 
 
 def record_fusion_threshold(name: str, row: dict, chosen_on: str) -> None:
     import yaml
 
     data = (yaml.safe_load(FUSION_FILE.read_text()) or {}) if FUSION_FILE.is_file() else {}
-    data[name] = {"p_occupied_min": float(row["threshold"]), "chosen_on": chosen_on,
-                  "criterion": "best F0.5 of the obstacle voxels added to the scan (occrwkv.fusion)",
+    from occrwkv.fusion import MIN_PRECISION
+
+    data[name] = {"p_obstacle_min": float(row["threshold"]), "chosen_on": chosen_on,
+                  "criterion": f"the lowest threshold at which the obstacle voxels added to the scan reach "
+                               f"precision {MIN_PRECISION} (occrwkv.fusion)",
                   "precision": round(float(row["precision"]), 4), "recall": round(float(row["recall"]), 4)}
     FUSION_FILE.write_text(yaml.safe_dump(data, sort_keys=True))
 
@@ -191,7 +199,7 @@ class NetworkPerception(PerceptionModule):
         if hasattr(self.model, "eval"):
             self.model.eval()
         self.grid = model_grid(self.model)
-        # the trial gates predicted voxels by p(occupied) >= this (occnav.trial.perceiving)
+        # the trial gates predicted voxels by p(obstacle) >= this (occnav.trial.perceiving)
         self.confidence_threshold = fusion_threshold(path)
 
     def complete(self, scan, local_occupancy, points_grid, pose) -> Completion:

@@ -23,8 +23,9 @@ Statistics (documented choices):
   still scores 0 (a module that crashes must not look better for it), while an
   infrastructure error (`error_kind: "infrastructure"`, a dead worker) counts nowhere.
 Rows with the same `key` are deduplicated (the last one wins). A line that is not a row (not
-JSON, cut short by a crash, `null`, a list, a field of the wrong type) is skipped with a
-warning on stderr naming its line number.
+JSON, cut short by a crash, `null`, a list, a field of the wrong type, an object without the
+fields every row has: key, world, perception, seed, success) is skipped with a warning on
+stderr naming its line number; a file with no usable row at all is an error, not an empty table.
 """
 from __future__ import annotations
 
@@ -54,6 +55,8 @@ SUMMARY_FIELDS = (
 
 NUMBER_FIELDS = ("movement_time_s", "energy_j", "fly_fraction", "path_length_m", "wall_time_s")
 TEXT_FIELDS = ("key", "world", "perception", "status", "error_kind")
+# every row `occnav bench` writes has these (a trial's outcome and an error row alike)
+REQUIRED_FIELDS = ("key", "world", "perception", "seed", "success")
 
 
 def _warn(message: str) -> None:
@@ -66,6 +69,9 @@ def row_problem(row) -> str | None:
     if not isinstance(row, dict):
         what = {type(None): "null", list: "a list", str: "a string", bool: "a boolean"}.get(type(row), "a number")
         return f"{what}, not a row object"
+    missing = [name for name in REQUIRED_FIELDS if name not in row]
+    if missing:
+        return f"not a trial row: no {', '.join(missing)} field{'s' if len(missing) > 1 else ''}"
     for name in TEXT_FIELDS:
         if name in row and not isinstance(row[name], str):
             return f"{name} is {row[name]!r}, not a string"
@@ -101,10 +107,10 @@ def iter_rows(path: str | Path, warn=_warn):
             yield lineno, row
 
 
-def load_rows(path: str | Path) -> list[dict]:
+def load_rows(path: str | Path, warn=_warn) -> list[dict]:
     rows: dict[str, dict] = {}
     anon: list[dict] = []
-    for _, row in iter_rows(path):
+    for _, row in iter_rows(path, warn):
         if row.get("key") is not None:
             rows[row["key"]] = row
         else:
@@ -507,10 +513,29 @@ def plot_trajectories(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
+def load_rows_or_fail(path: str | Path) -> list[dict]:
+    """`load_rows`, but a file without one usable row is a ConfigError (one line) instead of an
+    empty table; the skipped lines of a file that has rows get their warnings."""
+    from occnav.errors import ConfigError
+
+    skipped: list[str] = []
+    rows = load_rows(path, skipped.append)
+    if not rows:
+        if not skipped:
+            raise ConfigError(str(path), None, "no trial rows: the file is empty (run occnav bench)")
+        lineno, _, why = skipped[0].removeprefix(f"{path}:").partition(": skipped, ")
+        n = len(skipped)
+        raise ConfigError(str(path), None, f"no usable trial row ({n} line{'s' if n > 1 else ''} skipped; "
+                                           f"line {lineno}: {why})")
+    for message in skipped:
+        _warn(message)
+    return rows
+
+
 def build_report(directory: str | Path, plots: bool = True) -> str:
     """Write table.md, table.tex, summary.csv and the plots into DIR; return the markdown table."""
     d = Path(directory)
-    rows = load_rows(d / "trials.jsonl")
+    rows = load_rows_or_fail(d / "trials.jsonl")
     summary = summarize(rows)
     md = markdown_table(summary)
     (d / "table.md").write_text(md, encoding="utf-8")

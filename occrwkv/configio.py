@@ -15,8 +15,9 @@ exception class with that signature and `.field` / `.message` attributes: occrwk
 `ModelConfigError`, occnav's `ConfigError`. `check_types(obj, prefix, error)` runs the same
 checks on a constructed instance (for `__post_init__`).
 
-This module is stdlib only (yaml is imported by `read_yaml` alone) so that occnav can
-share it without importing torch; occrwkv never imports occnav.
+This module is stdlib only (yaml is imported by `read_yaml` and `unique_key_loader` alone) so
+that occnav can share it without importing torch; occrwkv never imports occnav. It is the one
+YAML loader of both packages: every file it reads refuses a key given twice.
 """
 from __future__ import annotations
 
@@ -31,7 +32,7 @@ from typing import Any, Literal, Union
 
 from .errors import OccRWKVError
 
-__all__ = ["load_dataclass", "check_types", "read_yaml", "describe"]
+__all__ = ["load_dataclass", "check_types", "read_yaml", "describe", "unique_key_loader", "yaml_problem"]
 
 
 class _Bad(Exception):
@@ -223,14 +224,60 @@ def check_types(obj, prefix: str | None = None, error: type[Exception] = OccRWKV
             raise error(None, bad.field, bad.message) from None
 
 
-def read_yaml(path: str | Path, error: type[Exception] = OccRWKVError) -> Any:
-    """The document in the YAML file at `path` (None for an empty file); an unreadable file or
-    malformed YAML raise `error(path, None, one line)`."""
+@functools.lru_cache(maxsize=None)
+def unique_key_loader():
+    """(UniqueKeyLoader, DuplicateKeyError): a `yaml.SafeLoader` subclass that refuses a key
+    given twice in one mapping (plain YAML keeps the last one silently), raising
+    `DuplicateKeyError` (a `yaml.YAMLError` with `.key` and `.mark`). Built on first use, so
+    that importing this module does not import yaml. World, experiment, trial, model and
+    training files all load through it."""
     import yaml
 
+    class DuplicateKeyError(yaml.YAMLError):
+        def __init__(self, key, mark):
+            super().__init__(f"duplicate key {key!r}")
+            self.key, self.mark = key, mark
+
+    class UniqueKeyLoader(yaml.SafeLoader):
+        def construct_mapping(self, node, deep=False):
+            seen = set()
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":  # `<<: *anchor` may override what it merges
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                if not isinstance(key, (str, int, float, bool)):
+                    continue
+                if key in seen:
+                    raise DuplicateKeyError(key, key_node.start_mark)
+                seen.add(key)
+            return super().construct_mapping(node, deep=deep)
+
+    return UniqueKeyLoader, DuplicateKeyError
+
+
+def yaml_problem(err: Exception) -> str:
+    """One line for a `yaml.YAMLError`: "malformed YAML at line L, column C: problem" (PyYAML's
+    own `str()` spans several lines, with the offending text quoted)."""
+    mark = getattr(err, "problem_mark", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+    problem = getattr(err, "problem", None) or (str(err).splitlines() or [type(err).__name__])[0]
+    return f"malformed YAML{where}: {problem}"
+
+
+def read_yaml(path: str | Path, error: type[Exception] = OccRWKVError) -> Any:
+    """The document in the YAML file at `path` (None for an empty file); an unreadable file,
+    malformed YAML or a key given twice raise `error(path, None or the key, one line)`."""
+    import yaml
+
+    loader, duplicate = unique_key_loader()
     try:
-        return yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+        return yaml.load(Path(path).read_text(encoding="utf-8"), Loader=loader)  # noqa: S506 (a SafeLoader)
     except OSError as err:
         raise error(str(path), None, f"cannot read: {err.strerror or err}") from None
+    except UnicodeDecodeError:
+        raise error(str(path), None, "not a UTF-8 text file") from None
+    except duplicate as err:
+        raise error(str(path), str(err.key), f"duplicate key at line {err.mark.line + 1} "
+                                             "(YAML would keep the last one silently)") from None
     except yaml.YAMLError as err:
-        raise error(str(path), None, f"malformed YAML: {str(err).splitlines()[0]}") from None
+        raise error(str(path), None, yaml_problem(err)) from None

@@ -1,12 +1,19 @@
-"""How confident must a predicted voxel be before a planner takes it as an obstacle?
+"""How sure must a predicted voxel be before a planner takes it as an obstacle?
 
-`threshold_table` scores, over a dataset split, the voxels a completion adds to what the scan
-observed (those outside the input occupancy) as an obstacle map: a voxel counts as predicted
-when its p(occupied) = 1 - p(empty) reaches the threshold and its label is not one of the
-`free_classes` (ground the robot drives on). Precision is what keeps a planner from detours
-around hallucinated walls, recall what lets it avoid hidden obstacles before it sees them.
-`choose_threshold` takes the threshold with the best F-beta (beta 0.5 by default: a false wall
-costs a detour or a fallback plan, a missed one costs no more than having no completion).
+A completion's voxel is an obstacle for the planner with probability p(obstacle) = the sum of
+its softmax over the classes that are neither empty nor ground the robot drives on
+(`obstacle_probability`). `threshold_table` scores, over a dataset split, the voxels a
+completion adds to what the scan observed (those outside the input occupancy, above the ground
+layer the map drops) as an obstacle map at each threshold on p(obstacle); it also splits the
+scores by how far (in voxels) each added voxel lies from the nearest column the scan saw an
+obstacle in, which tells apart a network that extends structure into hidden space from one
+that thickens what it saw.
+
+`choose_threshold` takes, by default, the lowest threshold whose precision reaches
+`MIN_PRECISION` (0.5: an added voxel is more often right than wrong). Why precision and not
+F-beta: a false wall costs a detour, a flight or a fallback plan on every trial it appears in,
+a missed one costs no more than having no completion; measured in session 3, thresholds by
+F0.5 admitted voxels of 31 % precision and OccRWKV took 1.47x the time of no perception.
 """
 from __future__ import annotations
 
@@ -14,43 +21,102 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-THRESHOLDS = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95)
+THRESHOLDS = (0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.95, 0.98)
+MIN_PRECISION = 0.5
+# distance rings (voxels, [lo, hi)) to the nearest observed obstacle column
+RINGS = ((0, 1), (1, 2), (2, 4), (4, 8), (8, None))
+
+
+def obstacle_probability(probs, free_classes) -> np.ndarray:
+    """float [X, Y, Z]: 1 - p(empty) - p(free classes) from softmax `probs` [C, X, Y, Z]."""
+    probs = np.asarray(probs)
+    drop = [0, *sorted(int(c) for c in free_classes)]
+    return 1.0 - probs[drop].sum(axis=0, dtype=np.float64)
+
+
+def obstacle_classes(num_classes: int, free_classes) -> np.ndarray:
+    free = {int(c) for c in free_classes}
+    return np.array([c for c in range(1, num_classes) if c not in free], dtype=np.int64)
+
+
+def _ring_of(occupancy: np.ndarray) -> np.ndarray:
+    """int [X, Y]: the ring index of each column (distance to the nearest observed obstacle
+    column; columns with obstacles above the ground layer count as observed obstacles)."""
+    from scipy.ndimage import distance_transform_edt
+
+    seen = occupancy[:, :, 1:].any(axis=2)
+    d = distance_transform_edt(~seen) if seen.any() else np.full(seen.shape, np.inf)
+    ring = np.zeros(seen.shape, dtype=np.int64)
+    for k, (lo, _) in enumerate(RINGS):
+        ring[d >= lo] = k
+    return ring
 
 
 @torch.no_grad()
 def threshold_table(model, dataset, free_classes, thresholds=THRESHOLDS, progress: bool = True) -> list[dict]:
-    """[{threshold, precision, recall, f05, iou, predicted_fraction}] over the labelled frames."""
+    """[{threshold, ring, precision, recall, f05, iou, predicted_fraction}] over the labelled
+    frames: ring None for all added voxels, else the index into RINGS."""
     free = np.asarray(sorted(free_classes), dtype=np.int64)
     th = np.asarray(thresholds, dtype=np.float64)
-    tp, fp, fn = np.zeros(len(th)), np.zeros(len(th)), np.zeros(len(th))
-    voxels = 0
+    n_rings = len(RINGS) + 1                      # the last slot: all rings
+    tp, fp, fn = (np.zeros((n_rings, len(th))) for _ in range(3))
+    hidden_voxels = np.zeros(n_rings)
     for i in tqdm(range(len(dataset)), desc="fusion", disable=not progress, leave=False):
         item = dataset.load(i)
         if not item["has_label"]:
             continue
-        labels, probs = model.predict(item["points"], item["occupancy"], with_probs=True)
-        hidden = ~item["occupancy"] & (item["label"] != 255)
+        _, probs = model.predict(item["points"], item["occupancy"], with_probs=True)
         gt = item["label"]
+        hidden = ~item["occupancy"] & (gt != 255)
+        hidden[:, :, 0] = False                   # the ground layer: the map drops predictions there
         truth = (gt > 0) & ~np.isin(gt, free) & hidden
-        cls_ok = (np.asarray(labels) > 0) & ~np.isin(labels, free) & hidden
-        p_occ = 1.0 - np.asarray(probs[0], dtype=np.float64)
-        for k, t in enumerate(th):
-            pred = cls_ok & (p_occ >= t)
-            tp[k] += np.count_nonzero(pred & truth)
-            fp[k] += np.count_nonzero(pred & ~truth)
-            fn[k] += np.count_nonzero(~pred & truth)
-        voxels += int(hidden.sum())
+        p_obs = obstacle_probability(probs, free)
+        ring = np.broadcast_to(_ring_of(item["occupancy"])[:, :, None], gt.shape)
+        for r in range(n_rings):
+            sel = hidden if r == n_rings - 1 else hidden & (ring == r)
+            t_sel, p_sel = truth[sel], p_obs[sel]
+            hidden_voxels[r] += t_sel.size
+            for k, t in enumerate(th):
+                pred = p_sel >= t
+                tp[r, k] += np.count_nonzero(pred & t_sel)
+                fp[r, k] += np.count_nonzero(pred & ~t_sel)
+                fn[r, k] += np.count_nonzero(~pred & t_sel)
     rows = []
-    for k, t in enumerate(th):
-        prec = tp[k] / (tp[k] + fp[k]) if tp[k] + fp[k] else 0.0
-        rec = tp[k] / (tp[k] + fn[k]) if tp[k] + fn[k] else 0.0
-        f05 = 1.25 * prec * rec / (0.25 * prec + rec) if prec + rec else 0.0
-        iou = tp[k] / (tp[k] + fp[k] + fn[k]) if tp[k] + fp[k] + fn[k] else 0.0
-        rows.append({"threshold": float(t), "precision": prec, "recall": rec, "f05": f05, "iou": iou,
-                     "predicted_fraction": (tp[k] + fp[k]) / voxels if voxels else 0.0})
+    for r in range(n_rings):
+        for k, t in enumerate(th):
+            rows.append(_scores(float(t), None if r == n_rings - 1 else r, tp[r, k], fp[r, k], fn[r, k],
+                                hidden_voxels[r]))
     return rows
 
 
-def choose_threshold(rows: list[dict], key: str = "f05") -> dict:
-    """The row with the best `key` (the lowest threshold on ties)."""
-    return max(rows, key=lambda r: (r[key], -r["threshold"]))
+def _scores(t, ring, tp, fp, fn, voxels) -> dict:
+    prec = tp / (tp + fp) if tp + fp else 0.0
+    rec = tp / (tp + fn) if tp + fn else 0.0
+    f05 = 1.25 * prec * rec / (0.25 * prec + rec) if prec + rec else 0.0
+    iou = tp / (tp + fp + fn) if tp + fp + fn else 0.0
+    return {"threshold": t, "ring": ring, "precision": prec, "recall": rec, "f05": f05, "iou": iou,
+            "predicted_fraction": (tp + fp) / voxels if voxels else 0.0}
+
+
+def choose_threshold(rows: list[dict], criterion: str = "precision", min_precision: float = MIN_PRECISION) -> dict:
+    """The chosen row among the all-rings rows.
+
+    "precision": the lowest threshold whose precision reaches `min_precision` with some recall;
+    when none does, the most precise threshold (the caller should report that it falls short).
+    "f05": the best F0.5 (the lowest threshold on ties)."""
+    overall = [r for r in rows if r.get("ring") is None]
+    if criterion == "f05":
+        return max(overall, key=lambda r: (r["f05"], -r["threshold"]))
+    if criterion != "precision":
+        raise ValueError(f"unknown criterion {criterion!r} (precision or f05)")
+    ok = [r for r in overall if r["precision"] >= min_precision and r["recall"] > 0]
+    if ok:
+        return min(ok, key=lambda r: r["threshold"])
+    return max(overall, key=lambda r: (r["precision"], r["threshold"]))
+
+
+def ring_label(ring: int | None) -> str:
+    if ring is None:
+        return "all"
+    lo, hi = RINGS[ring]
+    return f"{lo}+" if hi is None else f"{lo}-{hi}"

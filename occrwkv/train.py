@@ -113,6 +113,11 @@ class TrainConfig:
                 raise TrainConfigError(None, name, f"must be >= {low}, got {v}")
         if not self.lr > 0:
             raise TrainConfigError(None, "lr", f"must be > 0, got {self.lr}")
+        if not 0.0 < self.lr_decay <= 1.0:  # a factor per epoch: <= 0 zeroes or flips the rate, > 1 grows it
+            raise TrainConfigError(None, "lr_decay", f"must be in (0, 1], got {self.lr_decay}")
+        if self.time_limit_min is not None and not self.time_limit_min > 0:
+            raise TrainConfigError(None, "time_limit_min", f"must be > 0 minutes (or null: no limit), "
+                                                           f"got {self.time_limit_min}")
         if self.log not in ("csv", "none"):
             raise TrainConfigError(None, "log", f"unknown logger {self.log!r} (csv or none)")
 

@@ -116,6 +116,30 @@ def test_confidence_gate_drops_unsure_voxels():
     assert np.array_equal(gate(Completion(labels=labels, probs=None), 0.9), labels)   # no probs: no gate
 
 
+def test_gate_takes_an_obstacle_split_over_classes_and_never_ground():
+    probs = np.zeros((20, 3, 1, 1), dtype=np.float32)
+    road, b, veg = CLASS_ID["road"], CLASS_ID["building"], CLASS_ID["vegetation"]
+    probs[road, 0], probs[b, 0], probs[veg, 0] = 0.4, 0.35, 0.25    # argmax road, p(obstacle) 0.6
+    probs[road, 1], probs[b, 1] = 0.7, 0.3                          # p(obstacle) 0.3
+    probs[0, 2], probs[b, 2] = 0.2, 0.8
+    labels = np.array([[[road]], [[road]], [[b]]], dtype=np.uint8)
+    free = (road,)
+    out = gate(Completion(labels=labels, probs=probs), 0.5, free)
+    assert out[:, 0, 0].tolist() == [b, 0, b]
+
+
+def test_threshold_is_the_lowest_that_reaches_the_precision():
+    from occrwkv.fusion import choose_threshold
+
+    rows = [{"threshold": t, "ring": None, "precision": p, "recall": r, "f05": f}
+            for t, p, r, f in [(0.5, 0.3, 0.4, 0.33), (0.7, 0.45, 0.2, 0.36), (0.8, 0.55, 0.1, 0.29),
+                               (0.9, 0.7, 0.01, 0.05)]]
+    rows.append({"threshold": 0.5, "ring": 0, "precision": 0.9, "recall": 0.5, "f05": 0.8})   # a ring row: not chosen
+    assert choose_threshold(rows)["threshold"] == 0.8
+    assert choose_threshold(rows, "f05")["threshold"] == 0.7
+    assert choose_threshold(rows, min_precision=0.95)["threshold"] == 0.9     # none reaches it: the most precise
+
+
 def test_device_auto_falls_back_to_the_cpu(monkeypatch):
     import torch
 
@@ -138,3 +162,50 @@ def test_trial_replay_is_written_from_the_cli(worlds, tmp_path):
     assert rc == 0
     gif = Image.open(out / "replay.gif")
     assert gif.n_frames >= 3     # a frame every 2 sim s of a trial of more than 6 s
+
+
+class _Frames:
+    """Two frames of a 6x4x3 grid: a wall at x=2 seen in its first column only."""
+
+    def __init__(self):
+        b = CLASS_ID["building"]
+        self.label = np.zeros((6, 4, 3), dtype=np.uint8)
+        self.label[:, :, 0] = CLASS_ID["road"]
+        self.label[2, :, 1:] = b
+        self.occupancy = np.zeros(self.label.shape, dtype=bool)
+        self.occupancy[2, 0, 1:] = True
+
+    def __len__(self):
+        return 2
+
+    def load(self, i):
+        return {"points": None, "occupancy": self.occupancy, "label": self.label, "has_label": True}
+
+
+class _Model:
+    """p(building) 0.9 on the true wall, 0.7 on the column behind it (x=3), else empty."""
+
+    def __init__(self, frames):
+        self.probs = np.zeros((20,) + frames.label.shape, dtype=np.float32)
+        self.probs[0] = 1.0
+        for x, p in ((2, 0.9), (3, 0.7)):
+            self.probs[0, x, :, 1:] = 1.0 - p
+            self.probs[CLASS_ID["building"], x, :, 1:] = p
+
+    def predict(self, points, occupancy, with_probs=True):
+        return self.probs.argmax(0).astype(np.uint8), self.probs
+
+
+def test_threshold_table_scores_added_voxels_by_threshold_and_ring():
+    from occnav.mapping import GROUND_CLASSES
+    from occrwkv.fusion import choose_threshold, threshold_table
+
+    frames = _Frames()
+    rows = threshold_table(_Model(frames), frames, GROUND_CLASSES, thresholds=(0.6, 0.8), progress=False)
+    by = {(r["ring"], r["threshold"]): r for r in rows}
+    # hidden wall voxels: 3 columns x 2 layers = 6 per frame; the x=3 column adds 4 x 2 false ones
+    assert by[(None, 0.8)]["precision"] == pytest.approx(1.0) and by[(None, 0.8)]["recall"] == pytest.approx(1.0)
+    assert by[(None, 0.6)]["precision"] == pytest.approx(6 / 14) and by[(None, 0.6)]["recall"] == pytest.approx(1.0)
+    # the seen column (ring 0) holds no hidden voxel; the false column x=3 lies 1 voxel from it
+    assert by[(0, 0.6)]["recall"] == 0.0
+    assert choose_threshold(rows)["threshold"] == 0.8

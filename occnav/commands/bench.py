@@ -30,37 +30,45 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from occnav.bench import check_out_dir, check_seed, check_workers, load_experiment, run_bench
+    from occnav.bench import (check_out_dir, check_perception_names, check_rows_file, check_seed, check_trials,
+                              check_workers, load_experiment, run_bench)
     from occnav.errors import ConfigError
 
     # the flags first: nothing may start on a sweep that cannot write its rows
     check_workers(args.workers)
     if args.seed is not None:
         check_seed(args.seed)
+    if args.trials is not None:
+        check_trials(args.trials)
+    perception = None
+    if args.perception is not None:  # "" is a flag given empty, not the experiment's modules
+        perception = check_perception_names([p.strip() for p in args.perception.split(",")])
     for flag, on in (("--keep-errors", args.keep_errors), ("--keep-trial-errors", args.keep_trial_errors)):
         if on and not args.resume:
             raise ConfigError(None, flag, "only means something with --resume")
     check_out_dir(args.out)  # creates nothing: a bad experiment below leaves no folder behind
+    check_rows_file(f"{args.out}/trials.jsonl")
     exp = load_experiment(args.experiment)
     changes = {}
     if args.worlds:
         changes["worlds"] = tuple(args.worlds)
-    if args.perception:
-        changes["perception"] = tuple(p.strip() for p in args.perception.split(",") if p.strip())
+    ck = dict(exp.checkpoints)
+    if perception is not None:
+        changes["perception"] = perception
+        # the file's checkpoints of modules the flag leaves out are not given for this run
+        ck = {k: v for k, v in ck.items() if k in perception}
     if args.trials is not None:
-        if args.trials < 1:
-            raise ConfigError(None, "--trials", "must be at least 1")
         changes["trials_per_world"] = args.trials
     if args.seed is not None:
         changes["seed"] = args.seed
-    if args.checkpoint:
-        ck = dict(exp.checkpoints)
-        for item in args.checkpoint:
-            name, sep, path = item.partition("=")
-            if not sep:
-                raise ConfigError(None, "--checkpoint", f"expected NAME=FILE, got {item!r}")
-            ck[name] = path
-        changes["checkpoints"] = tuple(sorted(ck.items()))
+    running = changes.get("perception", exp.perception)
+    for item in args.checkpoint:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise ConfigError(None, "--checkpoint", f"expected NAME=FILE, got {item!r}")
+        check_checkpoint_name(name, running)
+        ck[name] = path
+    changes["checkpoints"] = tuple(sorted(ck.items()))
     exp = dataclasses.replace(exp, **changes)
     import sys
 
@@ -72,10 +80,24 @@ def run(args) -> int:
     print(build_report(args.out, plots=not args.no_plots))
     print(f"rows: {args.out}/trials.jsonl; tables and plots: {args.out}/")
     # every error row in the file, not only this call's: a resume that kept them is not done
-    rows = load_rows(f"{args.out}/trials.jsonl")
+    rows = load_rows(f"{args.out}/trials.jsonl", warn=lambda message: None)  # build_report warned already
     errors = sum(1 for r in rows if is_error(r))
     if errors:
         print(f"occnav bench: {errors} of {len(rows)} trials ended in an error (see the 'error' field "
               f"of their rows in {args.out}/trials.jsonl; --resume runs them again)", file=sys.stderr)
         return 1
     return 0
+
+
+def check_checkpoint_name(name: str, running) -> None:
+    """`--checkpoint NAME=FILE` for a module the sweep does not run would be ignored silently."""
+    from occnav.errors import ConfigError
+    from occnav.perception import BUILTIN, REGISTRY
+
+    if name in running:
+        return
+    if name.partition(":")[0] not in REGISTRY and ":" not in name:
+        raise ConfigError(None, "--checkpoint", f"'{name}' is not a perception module "
+                                                f"(one of {', '.join(BUILTIN)} or 'pkg.mod:Class')")
+    raise ConfigError(None, "--checkpoint", f"'{name}' is not among the modules this sweep runs "
+                                            f"({', '.join(running)}): its checkpoint would be ignored")

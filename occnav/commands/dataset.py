@@ -8,6 +8,13 @@ def _families(text: str) -> tuple[str, ...]:
     return tuple(f.strip() for f in text.split(",") if f.strip())
 
 
+# DatasetConfig fields set by a flag of another spelling: its errors name the flag
+_FLAGS = {"families": "--families", "worlds": "--worlds", "frames_per_world": "--frames-per-world",
+          "seed": "--seed", "val_worlds": "--val-worlds", "test_worlds": "--test-worlds",
+          "test_family": "--test-family", "lidar": "--lidar", "azimuth_steps": "--azimuth-steps",
+          "fly_fraction": "--fly-fraction", "goal_facing_fraction": "--goal-facing-fraction"}
+
+
 def register(subparsers) -> None:
     from occnav.dataset import DEFAULT_TEST_FAMILY, LIDAR_PRESETS
 
@@ -44,7 +51,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from occnav.dataset import DatasetConfig, generate_dataset
+    from occnav.dataset import DatasetConfig, generate_dataset, validate
 
     from occnav.bench import check_out_dir
 
@@ -58,6 +65,13 @@ def run(args) -> int:
         fly_fraction=args.fly_fraction, full_scan=args.full_scan,
         goal_facing_fraction=args.goal_facing_fraction,
     )
+    try:  # here, to name the flags: generate_dataset checks the same config again
+        validate(config)
+    except ConfigError as err:
+        flag = _FLAGS.get(err.field or "")
+        if not flag:
+            raise
+        raise ConfigError(err.file, flag, err.message) from None
     summary = generate_dataset(config, args.out, workers=args.workers, progress=not args.no_progress,
                                resume=args.resume)
     counts = {s: sum(1 for t in summary.sequences if t.split == s) for s in ("train", "val", "test")}

@@ -54,6 +54,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     import occrwkv
     from occrwkv.data.dataset import SSCDataset
+    from occrwkv.errors import OccRWKVError
     from occrwkv.evaluate import evaluate_model, no_completion_metrics
     from occrwkv.metrics import format_table
 
@@ -72,18 +73,30 @@ def run(args) -> int:
         from occnav.bench import check_out_dir
 
         check_out_dir(args.write_predictions, "--write-predictions")  # before evaluating every frame
-    jobs = [(args.model, args.checkpoint or _shipped(args.model))]
+    jobs = [("--checkpoint", args.model, args.checkpoint or _shipped(args.model))]
     for spec in args.also:
         name, _, ckpt = spec.partition(":")
-        jobs.append((name, Path(ckpt) if ckpt else _shipped(name)))
+        if not name:
+            raise ConfigError(None, "--also", f"expected NAME[:CKPT], got {spec!r}")
+        jobs.append(("--also", name, Path(ckpt) if ckpt else _shipped(name)))
     known = occrwkv.available_models()
+    # every checkpoint loaded (and checked) before the first evaluation: a bad --also fails in
+    # a second with one line, not after the main model's whole evaluation
+    models = []
+    for flag, name, ckpt in jobs:
+        if not Path(ckpt).is_file():
+            raise ConfigError(str(ckpt), flag if flag == "--also" else None, f"checkpoint of {name} not found")
+        # a row labelled with a model name must hold that model (a free-form label checks nothing)
+        try:
+            models.append((name, occrwkv.load_checkpoint(ckpt, expect_model=name if name in known else None)))
+        except OccRWKVError as err:
+            if flag != "--also" or err.field:
+                raise
+            raise ConfigError(err.file, flag, err.message) from None  # which of the flags it was
     rows: dict[str, dict] = {}
     grid = None
-    for name, ckpt in jobs:
-        if not Path(ckpt).is_file():
-            raise ConfigError(str(ckpt), None, f"checkpoint of {name} not found")
-        # a row labelled with a model name must hold that model (a free-form label checks nothing)
-        model = occrwkv.load_checkpoint(ckpt, expect_model=name if name in known else None).to(args.device)
+    for name, model in models:
+        model = model.to(args.device)
         grid = getattr(model, "cfg", None) or model.config
         ds = SSCDataset(args.data, args.split, grid, max_frames=args.max_frames)
         rows[name] = evaluate_model(model, ds, args.device, threads=args.threads,
@@ -108,7 +121,7 @@ def _choose_threshold(args) -> int:
     from occnav.mapping import GROUND_CLASSES
     from occnav.perception import FUSION_FILE, WEIGHTS_DIR, record_fusion_threshold
     from occrwkv.data.dataset import SSCDataset
-    from occrwkv.fusion import choose_threshold, threshold_table
+    from occrwkv.fusion import MIN_PRECISION, choose_threshold, ring_label, threshold_table
 
     ckpt = Path(args.checkpoint or _shipped(args.model))
     if not ckpt.is_file():
@@ -118,15 +131,25 @@ def _choose_threshold(args) -> int:
     ds = SSCDataset(args.data, args.split, getattr(model, "cfg", None) or model.config, max_frames=args.max_frames)
     rows = threshold_table(model, ds, GROUND_CLASSES)
     best = choose_threshold(rows)
-    print(f"{args.model} ({ckpt}) on {args.split} of {args.data}, {len(ds)} frames: voxels added to the scan")
+    print(f"{args.model} ({ckpt}) on {args.split} of {args.data}, {len(ds)} frames: obstacle voxels added "
+          f"to the scan at p(obstacle) >= threshold")
     print("threshold  precision  recall   F0.5    IoU   predicted")
-    for r in rows:
+    for r in (r for r in rows if r["ring"] is None):
         mark = "  <- chosen" if r is best else ""
         print(f"{r['threshold']:9.2f}  {r['precision']:9.3f}  {r['recall']:6.3f}  {r['f05']:5.3f}  {r['iou']:5.3f}"
               f"  {100 * r['predicted_fraction']:6.2f} %{mark}")
+    print("precision / recall by distance (voxels) to the nearest column the scan saw an obstacle in:")
+    thresholds = sorted({r["threshold"] for r in rows})
+    print("ring   " + "".join(f"{t:>13.2f}" for t in thresholds))
+    for ring in sorted({r["ring"] for r in rows if r["ring"] is not None}):
+        cells = {r["threshold"]: r for r in rows if r["ring"] == ring}
+        print(f"{ring_label(ring):6} " + "".join(f"  {cells[t]['precision']:.2f} / {cells[t]['recall']:.3f}"
+                                              for t in thresholds))
+    if best["precision"] < MIN_PRECISION:
+        print(f"warning: no threshold reaches precision {MIN_PRECISION}; took the most precise one")
     if ckpt.resolve().parent == WEIGHTS_DIR.resolve():
         record_fusion_threshold(ckpt.name, best, f"{args.split} split of {args.data} ({len(ds)} frames)")
-        print(f"recorded p_occupied_min {best['threshold']:g} for {ckpt.name} in {FUSION_FILE}")
+        print(f"recorded p_obstacle_min {best['threshold']:g} for {ckpt.name} in {FUSION_FILE}")
     return 0
 
 

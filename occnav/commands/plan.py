@@ -19,6 +19,30 @@ def planner_name(name: str) -> str:
     return name
 
 
+def positive_seconds(text: str) -> float:
+    """argparse type: a finite number of seconds > 0 (nan, inf and 0 are no time limit)."""
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1 (leave it out for the planner's default), got {value}")
+    return value
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("plan", help="plan on a world's ground-truth map and write the result")
     p.add_argument("world", metavar="WORLD", help="world YAML file or FAMILY:SEED (generated)")
@@ -27,8 +51,8 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", metavar="FILE.json", help="write the result as JSON")
     p.add_argument("--plot", metavar="PNG", help="write a top view with driven and flown segments")
-    p.add_argument("--time-budget", type=float, default=5.0, metavar="S", help="planning time limit (s)")
-    p.add_argument("--iterations", type=int, default=None, help="OMPL iterations (default: planner's)")
+    p.add_argument("--time-budget", type=positive_seconds, default=5.0, metavar="S", help="planning time limit (s)")
+    p.add_argument("--iterations", type=positive_int, default=None, help="OMPL iterations (default: planner's)")
     p.add_argument("--unknown", choices=("optimistic", "pessimistic"), default="optimistic")
     p.set_defaults(func=run)
 

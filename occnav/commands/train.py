@@ -56,10 +56,18 @@ def train_config_of(args):
     for name in ("epochs", "batch_size", "val_every", "val_frames", "val_every_steps"):
         if getattr(args, name) is not None and getattr(args, name) < 1:
             raise ConfigError(None, "--" + name.replace("_", "-"), "must be >= 1")
+    from occrwkv.train import TrainConfigError
+
     config = TrainConfig(**CLI_DEFAULTS)
     if args.config_file is not None:
         config = TrainConfig.from_yaml(args.config_file, base=config)
-    return config.replace(**{k: getattr(args, k) for k in _FIELD_FLAGS if getattr(args, k) is not None})
+    given = {k: getattr(args, k) for k in _FIELD_FLAGS if getattr(args, k) is not None}
+    try:
+        return config.replace(**given)
+    except TrainConfigError as err:  # a bad flag: name the flag, not the TrainConfig field
+        if err.field in given and not err.file:
+            raise TrainConfigError(None, "--" + err.field.replace("_", "-"), err.message) from None
+        raise
 
 
 def run(args) -> int:

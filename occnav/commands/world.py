@@ -66,9 +66,11 @@ def _generate(args: argparse.Namespace) -> int:
     from occnav.world.spec import save_world
 
     check_seed(args.seed)
+    if args.name is not None and not args.name.strip():  # a world file must have a name to load again
+        raise ConfigError(None, "--name", f"must be a non-empty world name, got {args.name!r}")
     check_out_file(args.out)
     spec = generate(args.family, args.seed)
-    if args.name:
+    if args.name is not None:
         spec = dataclasses.replace(spec, name=args.name)
     save_world(spec, args.out)
     print(f"{args.out}: {spec.name}, {len(spec.objects)} objects")

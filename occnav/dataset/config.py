@@ -20,6 +20,11 @@ DEFAULT_TEST_FAMILY = "warehouse"
 # The supervised fraction is reported per band of horizontal distance from the sensor.
 BAND_M = 5.0
 LIDAR_PRESETS = ("vlp16", "hdl64")
+# Size limits, checked before anything is planned or written: a few digits too many must fail
+# with one line, not allocate the poses of a petabyte dataset. The SemanticKITTI layout numbers
+# frames with six digits; a million frames of the nav grid are about 0.6 TB of labels alone.
+MAX_FRAMES_PER_WORLD = 999_999
+MAX_DATASET_FRAMES = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -110,6 +115,16 @@ def validate(config: DatasetConfig) -> None:
             bad(name, f"must be at least 0, got {value}")
     if max(config.worlds, config.n_val, config.n_test) >= SPLIT_SPAN:
         bad("worlds", f"at most {SPLIT_SPAN - 1} worlds per split")
+    if config.frames_per_world > MAX_FRAMES_PER_WORLD:
+        bad("frames_per_world", f"at most {MAX_FRAMES_PER_WORLD} (six-digit frame numbers), "
+                                f"got {config.frames_per_world}")
+    total = (config.worlds + config.n_val + config.n_test) * config.frames_per_world
+    if total > MAX_DATASET_FRAMES:
+        nx, ny, nz = config.grid.dims
+        tb = total * (nx * ny * nz * 2.25) / 1e12  # uint16 labels + two packed bit grids per frame
+        bad("frames_per_world", f"the planned dataset has {total} frames ({config.worlds + config.n_val + config.n_test}"
+                                f" worlds x {config.frames_per_world}, about {tb:.3g} TB of labels); "
+                                f"at most {MAX_DATASET_FRAMES} frames in all")
     if config.seed < 0:
         bad("seed", "must be non-negative")
     if config.lidar not in LIDAR_PRESETS:

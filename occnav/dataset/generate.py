@@ -1,9 +1,9 @@
 """Running the generation: one world = one sequence (`generate_sequence`), and the whole
-dataset (`generate_dataset`), in this process or a pool of `workers` processes."""
+dataset (`generate_dataset`), in this process or `workers` processes (`occnav.parallel`: a
+worker that dies is replaced and its world generated again)."""
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing as mp
 import shutil
 import sys
 import time
@@ -12,11 +12,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from occnav import parallel
 from occnav.dataset.config import DatasetConfig, DatasetSummary, SequenceTask, config_dict, validate
 from occnav.dataset.frames import band_counts, distance_bands, make_lidar, scan_frame
 from occnav.dataset.poses import sequence_poses
 from occnav.dataset.splits import plan_sequences
 from occnav.dataset.writer import write_frame, write_metadata, write_sequence_files
+from occnav.errors import OccNavError
 from occrwkv.data import io as kio
 
 
@@ -99,37 +101,43 @@ def generate_sequence(task: SequenceTask, config: DatasetConfig, out: Path, prog
 
 # ---------------------------------------------------------------------------------------
 # the whole dataset
-def _worker_init(queue) -> None:
-    global _QUEUE
-    _QUEUE = queue
+def _sequence(job: tuple[SequenceTask, DatasetConfig, str, bool]) -> dict:
+    """One world, here or in a worker. Progress goes out as (sequence, frames done in this try),
+    a running total, so that a world generated again after its worker died is not counted twice."""
+    task, config, out, resume = job
+    done = 0
+
+    def progress(n: int) -> None:
+        nonlocal done
+        done += n
+        parallel.report((task.name, done))
+
+    return generate_sequence(task, config, Path(out), progress=progress, resume=resume)
 
 
-_QUEUE = None
+def _run_sequences(tasks: list[SequenceTask], config: DatasetConfig, out: Path, workers: int, resume: bool,
+                   bar) -> list[dict]:
+    """Every sequence, `workers` at a time (1: in this process); stops at the first that fails."""
+    shown: dict[str, int] = {}   # frames on the bar per sequence: the most that any try reported
 
+    def on_progress(item: tuple[str, int]) -> None:
+        name, n = item
+        if n > shown.get(name, 0):
+            bar.update(n - shown.get(name, 0))
+            shown[name] = n
 
-def _worker(task: SequenceTask, config: DatasetConfig, out: str, resume: bool) -> dict:
-    return generate_sequence(task, config, Path(out), progress=_QUEUE.put, resume=resume)
+    def on_result(i: int, result) -> None:
+        if isinstance(result, parallel.Failed):
+            task = tasks[i]
+            if result.error is not None:
+                raise result.error
+            raise OccNavError(None, None, f"sequence {task.name} (world {task.family}:{task.world_seed}): its "
+                                          f"worker process died {result.deaths} times (killed, out of memory "
+                                          "or a crash); --resume keeps the sequences already written")
 
-
-def _run_pool(tasks: list[SequenceTask], config: DatasetConfig, out: Path, workers: int, resume: bool,
-              bar) -> list[dict]:
-    """The sequences in `workers` spawned processes; their frame counts come back through a queue."""
-    total = sum(t.frames for t in tasks)
-    ctx = mp.get_context("spawn")
-    queue = ctx.Manager().Queue()
-    with ctx.Pool(min(workers, len(tasks)), initializer=_worker_init, initargs=(queue,)) as pool:
-        pending = [pool.apply_async(_worker, (t, config, str(out), resume)) for t in tasks]
-        done = 0
-        while done < total:
-            try:
-                n = queue.get(timeout=0.5)
-                done += n
-                bar.update(n)
-            except Exception:  # queue.Empty: check for a failed worker
-                for r in pending:
-                    if r.ready() and not r.successful():
-                        r.get()
-        return [r.get() for r in pending]
+    jobs = [(t, config, str(out), resume) for t in tasks]
+    return parallel.run(_sequence, jobs, workers if workers > 1 else 0, on_result=on_result,
+                        on_progress=on_progress)
 
 
 def generate_dataset(config: DatasetConfig, out, workers: int = 1, progress: bool = True,
@@ -145,10 +153,7 @@ def generate_dataset(config: DatasetConfig, out, workers: int = 1, progress: boo
     t0 = time.perf_counter()
     with tqdm(total=total, unit="frame", desc="dataset", file=sys.stderr, disable=not progress,
               dynamic_ncols=True) as bar:
-        if workers <= 1:
-            results = [generate_sequence(t, config, out, progress=bar.update, resume=resume) for t in tasks]
-        else:
-            results = _run_pool(tasks, config, out, workers, resume, bar)
+        results = _run_sequences(tasks, config, out, workers, resume, bar)
     summary = DatasetSummary(out=out, sequences=tasks, frames=sum(r["frames"] for r in results),
                              wall_s=time.perf_counter() - t0, bands=_sum_bands(results))
     write_metadata(config, tasks, out, results, summary)

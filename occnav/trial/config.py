@@ -54,7 +54,7 @@ class TrialConfig:
     # a cleared disc smaller than that still lets an inflated prediction cover the goal cell
     prediction_clear_radius_m: float = 0.8
     # Fusion of predictions into the planner's map (see occnav/trial/perceiving.py):
-    # a predicted voxel enters only if the module's p(occupied) reaches this; None: the
+    # a predicted voxel enters only if the module's p(obstacle) reaches this; None: the
     # module's own threshold (a shipped network's, chosen on validation frames), 0: every
     # voxel its labels mark. Modules without probabilities (oracle, user modules) are not gated.
     prediction_min_confidence: float | None = None
@@ -78,6 +78,13 @@ class TrialConfig:
                 raise ConfigError(None, f"trial.{name}", f"must be > 0, got {getattr(self, name)!r}")
         if self.max_planning_failures < 1:
             raise ConfigError(None, "trial.max_planning_failures", "must be >= 1")
+        # these take None for "the preset's"; 0 would silently mean the same through `or`
+        for name in ("lidar_h_res", "planner_iterations"):
+            v = getattr(self, name)
+            if v is not None and v < 1:
+                raise ConfigError(None, f"trial.{name}", f"must be >= 1 or null (the default), got {v}")
+        if self.lidar_range_m is not None and not self.lidar_range_m > 0:
+            raise ConfigError(None, "trial.lidar_range_m", f"must be > 0 or null (the preset's), got {self.lidar_range_m}")
         c = self.prediction_min_confidence
         if c is not None and not 0.0 <= c <= 1.0:
             raise ConfigError(None, "trial.prediction_min_confidence", f"must be in [0, 1] or null, got {c!r}")

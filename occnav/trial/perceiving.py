@@ -3,9 +3,12 @@
 Every `perception_period_s` the module completes the local grid of the latest scan (a fresh
 full-resolution scan for modules that read their input). Its prediction reaches the planner's
 map only through these rules, so that a wrong prediction can slow a trial but never trap it:
-- confidence: a network's voxel counts only if its p(occupied) = 1 - p(empty) reaches the
-  threshold (`TrialConfig.prediction_min_confidence`, by default the module's own, chosen on
-  validation frames: see `occnav eval --choose-threshold`);
+- confidence: a network's voxel counts only if its p(obstacle) (the softmax summed over the
+  classes that are neither empty nor drivable ground, `occrwkv.fusion.obstacle_probability`)
+  reaches the threshold (`TrialConfig.prediction_min_confidence`, by default the module's own,
+  chosen on validation frames for precision: see `occnav eval --choose-threshold`); it then
+  takes the most likely of those classes, so that an obstacle split over several classes is
+  not lost to an argmax that picks ground;
 - observed wins: predictions fill only voxels the robot has never observed (`MapConfig`),
   so a voxel seen free stays free;
 - the robot's own column and the goal's are never covered (`prediction_clear_radius_m`);
@@ -23,19 +26,27 @@ from occnav.trial.sensing import EPS_S
 
 
 def confidence_threshold(module, cfg) -> float:
-    """The p(occupied) a predicted voxel needs: the config's, else the module's, else 0."""
+    """The p(obstacle) a predicted voxel needs: the config's, else the module's, else 0."""
     if cfg.prediction_min_confidence is not None:
         return float(cfg.prediction_min_confidence)
     return float(getattr(module, "confidence_threshold", None) or 0.0)
 
 
-def gate(completion, threshold: float) -> np.ndarray:
-    """uint8 labels with the voxels below `threshold` p(occupied) set empty."""
+def gate(completion, threshold: float, free_classes=()) -> np.ndarray:
+    """uint8 labels: the voxels whose p(obstacle) reaches `threshold`, each with its most likely
+    obstacle class; all others empty. No probabilities or no threshold: the labels as they are."""
+    from occrwkv.fusion import obstacle_classes, obstacle_probability
+
     labels = completion.labels
     if threshold <= 0 or completion.probs is None:
         return labels
     probs = np.asarray(completion.probs)
-    return np.where(1.0 - probs[0] >= threshold, labels, 0).astype(np.uint8)
+    keep = np.nonzero(obstacle_probability(probs, free_classes) >= threshold)
+    out = np.zeros(labels.shape, dtype=np.uint8)
+    if len(keep[0]):
+        ids = obstacle_classes(probs.shape[0], free_classes)
+        out[keep] = ids[np.argmax(probs[(ids[:, None],) + tuple(k[None, :] for k in keep)], axis=0)]
+    return out
 
 
 class Perceiving:
@@ -60,7 +71,7 @@ class Perceiving:
             t0 = time.perf_counter()
             completion = self.module.complete(scan, occupancy, points, pose)
             self.latencies_s.append(time.perf_counter() - t0)
-            labels = gate(completion, self.threshold)
+            labels = gate(completion, self.threshold, self.cfg.map.predicted_exclude_classes)
             sensing.wall_s["perception"] += time.perf_counter() - t0
             if self.cfg.latency_mode:
                 self.pending = (t + self.latencies_s[-1], labels, pose)

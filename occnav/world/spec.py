@@ -48,6 +48,7 @@ import numpy as np
 import yaml
 
 from occnav.errors import ConfigError
+from occrwkv.configio import unique_key_loader, yaml_problem
 from occrwkv.data.labels import CLASS_ID, CLASS_NAMES
 
 SHAPES = ("box", "cylinder", "sphere")
@@ -349,28 +350,8 @@ def parse_world(data: Any, file: str | Path | None = None) -> WorldSpec:
     return spec
 
 
-class DuplicateKeyError(yaml.YAMLError):
-    def __init__(self, key, mark):
-        super().__init__(f"duplicate key {key!r}")
-        self.key, self.mark = key, mark
-
-
-class UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that refuses a key given twice in one mapping (plain YAML keeps the last);
-    raises `DuplicateKeyError` (`.key`, `.mark`). Experiment files use it too."""
-
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            if key_node.tag == "tag:yaml.org,2002:merge":  # `<<: *anchor` may override what it merges
-                continue
-            key = self.construct_object(key_node, deep=True)
-            if not isinstance(key, (str, int, float, bool)):
-                continue
-            if key in seen:
-                raise DuplicateKeyError(key, key_node.start_mark)
-            seen.add(key)
-        return super().construct_mapping(node, deep=deep)
+# The project's one duplicate-key-refusing loader (occrwkv.configio); these names stay for callers.
+UniqueKeyLoader, DuplicateKeyError = unique_key_loader()
 
 
 def load_world(path: str | Path) -> WorldSpec:
@@ -387,10 +368,7 @@ def load_world(path: str | Path) -> WorldSpec:
         raise ConfigError(str(path), str(err.key), f"duplicate key at line {err.mark.line + 1} "
                                                    "(YAML would keep the last one silently)") from None
     except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
-        raise ConfigError(str(path), None, f"malformed YAML{where}: {problem}") from None
+        raise ConfigError(str(path), None, yaml_problem(err)) from None
     return parse_world(data, path)
 
 

@@ -1,12 +1,14 @@
 occrwkv_nav.pt:
-  chosen_on: val split of /work/data/synth2 (168 frames)
-  criterion: best F0.5 of the obstacle voxels added to the scan (occrwkv.fusion)
-  p_occupied_min: 0.6
-  precision: 0.3062
-  recall: 0.1492
+  chosen_on: val split of data/synth2 (168 frames)
+  criterion: the lowest threshold at which the obstacle voxels added to the scan reach
+    precision 0.5 (occrwkv.fusion)
+  p_obstacle_min: 0.85
+  precision: 0.5129
+  recall: 0.0368
 sconet_nav.pt:
-  chosen_on: val split of /work/data/synth2 (168 frames)
-  criterion: best F0.5 of the obstacle voxels added to the scan (occrwkv.fusion)
-  p_occupied_min: 0.6
-  precision: 0.3037
-  recall: 0.1281
+  chosen_on: val split of data/synth2 (168 frames)
+  criterion: the lowest threshold at which the obstacle voxels added to the scan reach
+    precision 0.5 (occrwkv.fusion)
+  p_obstacle_min: 0.9
+  precision: 0.5288
+  recall: 0.0042

@@ -1,0 +1,26 @@
+"""A task's key changes with what its row depends on, so that `--resume` never keeps stale rows."""
+import shutil
+
+from occnav.bench import config_hash, module_fingerprint
+from occnav.perception import REGISTRY
+from occnav.trial import TrialConfig
+
+
+def test_modules_without_weights_keep_their_old_keys():
+    assert module_fingerprint("none", None) is None
+    assert module_fingerprint("oracle:recall=0.5,fp=0", None) is None
+    cfg = TrialConfig()
+    assert config_hash(cfg, None, None) == config_hash(cfg, None)
+
+
+def test_a_retrained_checkpoint_changes_the_key(tmp_path):
+    shipped = REGISTRY["occrwkv"].checkpoint
+    a, b = tmp_path / "a.pt", tmp_path / "b.pt"
+    shutil.copy(shipped, a)
+    b.write_bytes(a.read_bytes() + b"\0")     # other weights, same name pattern
+    fa, fb = module_fingerprint("occrwkv", str(a)), module_fingerprint("occrwkv", str(b))
+    assert fa["weights"] != fb["weights"]
+    cfg = TrialConfig()
+    assert config_hash(cfg, str(a), fa) != config_hash(cfg, str(a), fb)
+    # the shipped checkpoint carries its recorded fusion threshold into the key
+    assert module_fingerprint("occrwkv", None)["threshold"] is not None
