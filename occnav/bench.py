@@ -9,7 +9,8 @@ once per worker), "ray" (optional extra `occnav[ray]`: one task per trial, the s
 
 Rows are appended to DIR/trials.jsonl as trials finish, one whole JSON line each, flushed and
 fsynced, so an interrupt or a crash leaves only whole lines. A row's `key` hashes (world,
-seed, perception, checkpoint, trial config); `resume=True` skips keys already in the file,
+seed, perception, checkpoint, trial config, and the torch device where a network runs on one
+other than the CPU); `resume=True` skips keys already in the file,
 except error rows, which it runs again (`rerun_errors`: "all", the default; "infrastructure":
 only trials whose worker died, keeping trials that raised, which would raise the same way
 again; "none": keep every error row).
@@ -197,6 +198,16 @@ def check_workers(workers: int | None) -> None:
         raise ConfigError(None, "--workers", f"must be >= 1 (or 0: in this process), got {workers}")
 
 
+def check_device(device: str, field: str = "--device") -> str:
+    """The torch device `device` names (cpu, cuda[:N], auto), resolved before any trial: an
+    unavailable GPU is one DeviceError line (occnav.cli), not an error row in every trial."""
+    if device == "cpu":
+        return device  # a CPU run need not import torch here
+    from occrwkv.device import resolve_device
+
+    return resolve_device(device, field=field)
+
+
 def check_checkpoint(name: str, checkpoint: str | None, field: str = "--checkpoint") -> None:
     """A checkpoint for a module that takes none would be ignored silently (see occnav.perception)."""
     from occnav.perception import check_checkpoint as check
@@ -251,13 +262,18 @@ def check_out_file(path: str | Path, field: str = "--out") -> Path:
 
 
 # ---- tasks and rows -----------------------------------------------------------------
-def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None = None) -> str:
+def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None = None,
+                device: str = "cpu") -> str:
     """The part of a task's key that is not (world, seed, perception). `module`: what else the
     module's output depends on (its weights, its fusion threshold); None for modules without
-    weights, so that their keys, and `--resume` over older rows, stay as they were."""
+    weights, so that their keys, and `--resume` over older rows, stay as they were. `device`:
+    where the module runs (GPU floats may differ from the CPU's); "cpu" adds nothing to the
+    key, for the same reason."""
     blob = {"trial": config.to_dict(), "checkpoint": checkpoint}
     if module is not None:
         blob["module"] = module
+    if device != "cpu":
+        blob["device"] = device
     return hashlib.sha1(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
@@ -281,17 +297,22 @@ def module_fingerprint(perception: str, checkpoint: str | None) -> dict | None:
             "threshold": fusion_threshold(path)}
 
 
-def make_tasks(exp: Experiment) -> list[dict]:
+def make_tasks(exp: Experiment, device: str = "cpu") -> list[dict]:
+    """One task per (world, seed, module). `device`: a resolved torch device (`check_device`);
+    a module that takes none runs on the CPU, and its task and key say so."""
+    from occnav.perception import effective_device
+
+    devices = {perc: effective_device(perc, device) for perc in exp.perception}
     tasks = []
     for world in exp.worlds:
         for i in range(exp.trials_per_world):
             seed = exp.seed + i
             for perc in exp.perception:
-                ckpt = exp.checkpoint_for(perc)
-                h = config_hash(exp.trial, ckpt, module_fingerprint(perc, ckpt))
+                ckpt, dev = exp.checkpoint_for(perc), devices[perc]
+                h = config_hash(exp.trial, ckpt, module_fingerprint(perc, ckpt), dev)
                 key = f"{world}|{seed}|{perc}|{h}"
                 tasks.append({"world": world, "perception": perc, "seed": seed, "checkpoint": ckpt,
-                              "config": exp.trial.to_dict(), "config_hash": h, "key": key})
+                              "device": dev, "config": exp.trial.to_dict(), "config_hash": h, "key": key})
     return tasks
 
 
@@ -302,7 +323,7 @@ def run_task(task: dict) -> dict:
     t0 = time.perf_counter()
     try:
         row = run_trial(task["world"], task["perception"], task["seed"], TrialConfig.from_dict(task["config"]),
-                        checkpoint=task.get("checkpoint"))
+                        checkpoint=task.get("checkpoint"), device=task.get("device", "cpu"))
         row.update(_task_fields(task))
     except Exception as err:  # isolation: the sweep goes on, the row says why
         row = error_row(task, "trial", f"{type(err).__name__}: {err}")
@@ -318,14 +339,16 @@ def error_row(task: dict, kind: str, message: str) -> dict:
     """A row for a trial with no navigation outcome. kind: "trial" (it raised) or
     "infrastructure" (its worker died, or its row could not come back)."""
     return dict(_task_fields(task), success=False, status="error", error_kind=kind, error=message,
-                planner=task["config"].get("planner") or "default")
+                planner=task["config"].get("planner") or "default",
+                perception_device=task.get("device", "cpu"))
 
 
 _WORKER_READY = False
 
 
-def init_worker(preload: list[tuple[str, str | None]] = ()) -> None:
-    """One thread per worker for torch and pybullet; load the networks once."""
+def init_worker(preload: list[tuple[str, str | None, str]] = ()) -> None:
+    """One thread per worker for torch and pybullet; load the networks (name, checkpoint,
+    device) once."""
     global _WORKER_READY
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
@@ -336,9 +359,9 @@ def init_worker(preload: list[tuple[str, str | None]] = ()) -> None:
         pass
     from occnav.perception import get_module
 
-    for name, ckpt in preload:
+    for name, ckpt, device in preload:
         try:
-            get_module(name, ckpt)
+            get_module(name, ckpt, device)
         except Exception:  # the trial itself will report the error in its row
             pass
     _WORKER_READY = True
@@ -444,10 +467,13 @@ def _repair_tail(path: Path) -> None:
 
 def run_bench(exp: Experiment, out: str | Path = "results/table3", workers: int | None = None,
               backend: str = "pool", resume: bool = False, report: bool = True, progress: bool = True,
-              rerun_errors: str = "all") -> list[dict]:
+              rerun_errors: str = "all", device: str = "cpu") -> list[dict]:
     """Run the sweep; returns the rows produced in this call. Builds the report at the end.
     resume: skip the trials already in OUT/trials.jsonl, except the error rows `rerun_errors`
-    names ("all", the default; "infrastructure": only where a worker died; "none")."""
+    names ("all", the default; "infrastructure": only where a worker died; "none").
+    device: where the network modules run (cpu, cuda[:N], auto; with ray: cuda, the GPU ray
+    gives each task)."""
+    device = check_device(device, "device")
     check_seed(exp.seed, "seed")
     check_trials(exp.trials_per_world, "trials_per_world")
     check_workers(workers)
@@ -462,8 +488,8 @@ def run_bench(exp: Experiment, out: str | Path = "results/table3", workers: int 
     elif jsonl.exists() and jsonl.stat().st_size:
         jsonl.rename(out / f"trials.{time.strftime('%Y%m%d-%H%M%S')}.jsonl.bak")
     done = finished_keys(jsonl, rerun_errors) if resume else set()
-    tasks = [t for t in make_tasks(exp) if t["key"] not in done]
-    preload = sorted({(t["perception"], t["checkpoint"]) for t in tasks})
+    tasks = [t for t in make_tasks(exp, device) if t["key"] not in done]
+    preload = sorted({(t["perception"], t["checkpoint"], t["device"]) for t in tasks})
     workers = min(os.cpu_count() or 1, max(len(tasks), 1)) if workers is None else workers
     writer = RowWriter(jsonl)
     rows: list[dict] = []
@@ -516,7 +542,10 @@ def _run_ray(tasks, workers, preload, emit) -> None:
         addr = os.environ.get("RAY_ADDRESS")
         kw = {"address": addr} if addr else {"num_cpus": max(workers, 1)}
         ray.init(include_dashboard=False, log_to_driver=False, **kw)
-    remote = ray.remote(num_cpus=1)(_ray_task)
+    # ray hides every GPU from a task that asks for none (CUDA_VISIBLE_DEVICES=""): a GPU task
+    # asks for a share of one, so that `workers` of them fit on a GPU together
+    gpu = 1.0 / max(workers, 1) if any(t["device"] != "cpu" for t in tasks) else 0
+    remote = ray.remote(num_cpus=1, num_gpus=gpu)(_ray_task)
     try:
         refs = {remote.remote(t, preload): t for t in tasks}
         while refs:

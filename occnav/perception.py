@@ -12,8 +12,11 @@ Modules by name, all in one registry (`REGISTRY`: name, factory, default checkpo
 occrwkv/weights/ or an explicit checkpoint), `oracle` (the ground truth voxelized from the world
 spec: the upper bound). A registered name takes parameters after a colon,
 `oracle:recall=0.5,fp=0.02` (the degraded oracle, `DegradedOracle`). A user's own module is
-named by import path "package.module:ClassName" (constructed with keyword `checkpoint=` when it
-accepts it). Modules are cached per process (`get_module`), so a worker loads a network once.
+named by import path "package.module:ClassName" (constructed with keywords `checkpoint=` and
+`device=` when it accepts them). Modules are cached per process (`get_module`), so a worker loads
+a network once. A torch device (`device=`, `--device`) reaches only the modules that take one
+(`takes_device`): the networks, and user modules with a `device` argument; the others run on
+the CPU whatever is asked, so their results never depend on it.
 """
 from __future__ import annotations
 
@@ -172,12 +175,18 @@ class DegradedOracle(OraclePerception):
 
 
 class NetworkPerception(PerceptionModule):
-    """A trained `occrwkv` model (OccRWKV or SCONet); loaded once, run on the CPU."""
+    """A trained `occrwkv` model (OccRWKV or SCONet); loaded once, run on `device` (the CPU by
+    default; `auto`: the GPU when torch sees one). `predict` takes numpy in and gives numpy out
+    on any device."""
 
-    def __init__(self, name: str, checkpoint: str | Path | None = None, with_probs: bool = False):
+    def __init__(self, name: str, checkpoint: str | Path | None = None, with_probs: bool = False,
+                 device: str = "cpu"):
         import occrwkv
+        from occrwkv.device import resolve_device
 
         self.name = name
+        # resolved before the load: an unavailable GPU is one line, not a CUDA traceback later
+        self.device = resolve_device(device, field="device")
         # The map only takes labels; the 20-class softmax over every voxel costs ~20-30 % of a
         # nav frame, so trials skip it unless a caller asks for probabilities.
         self.with_probs = with_probs
@@ -198,6 +207,8 @@ class NetworkPerception(PerceptionModule):
             raise ConfigError(str(path), "checkpoint", f"cannot load: {err}") from None
         if hasattr(self.model, "eval"):
             self.model.eval()
+        if self.device != "cpu":
+            self.model = self.model.to(self.device)
         self.grid = model_grid(self.model)
         # the trial gates predicted voxels by p(obstacle) >= this (occnav.trial.perceiving)
         self.confidence_threshold = fusion_threshold(path)
@@ -227,16 +238,17 @@ class Registered:
     factory: object                   # callable(checkpoint, **params) -> PerceptionModule
     checkpoint: Path | None = None    # its default checkpoint; None: it takes none
     params: tuple[str, ...] = ()      # parameters `name:key=value,...` may set
+    device: bool = False              # True: the factory also takes device= (a torch model)
 
 
 def _network(name):
-    return lambda checkpoint=None: NetworkPerception(name, checkpoint)
+    return lambda checkpoint=None, device="cpu": NetworkPerception(name, checkpoint, device=device)
 
 
 REGISTRY: dict[str, Registered] = {
     "none": Registered(lambda checkpoint=None: NoPerception()),
-    "sconet": Registered(_network("sconet"), WEIGHTS_DIR / "sconet_nav.pt"),
-    "occrwkv": Registered(_network("occrwkv"), WEIGHTS_DIR / "occrwkv_nav.pt"),
+    "sconet": Registered(_network("sconet"), WEIGHTS_DIR / "sconet_nav.pt", device=True),
+    "occrwkv": Registered(_network("occrwkv"), WEIGHTS_DIR / "occrwkv_nav.pt", device=True),
     "oracle": Registered(lambda checkpoint=None, **kw: DegradedOracle(**kw) if kw else OraclePerception(),
                          params=("recall", "fp", "seed", "fp_class")),
 }
@@ -290,23 +302,41 @@ def _import_class(name: str):
         raise ConfigError(None, "perception", f"cannot import '{name}': {err}") from None
 
 
-def make_module(name: str, checkpoint: str | None = None) -> PerceptionModule:
+def takes_device(name: str) -> bool:
+    """Whether the module `name` runs where it is told (a registered network, or a user class
+    with a `device` argument); the rest run on the CPU whatever `device` says."""
+    base, _ = parse_name(name)
+    if base in REGISTRY:
+        return REGISTRY[base].device
+    return ":" in name and "device" in inspect.signature(_import_class(name)).parameters
+
+
+def effective_device(name: str, device: str = "cpu") -> str:
+    """The device module `name` will run on when asked for `device` (already resolved)."""
+    return "cpu" if device == "cpu" or not takes_device(name) else device
+
+
+def make_module(name: str, checkpoint: str | None = None, device: str = "cpu") -> PerceptionModule:
     base, params = parse_name(name)
     if base in REGISTRY:
-        return REGISTRY[base].factory(checkpoint, **params)
+        reg = REGISTRY[base]
+        return reg.factory(checkpoint, device=device, **params) if reg.device else reg.factory(checkpoint, **params)
     if ":" in name:
         cls = _import_class(name)
-        accepts_ckpt = "checkpoint" in inspect.signature(cls).parameters
-        return cls(checkpoint=checkpoint) if accepts_ckpt else cls()
+        accepts = inspect.signature(cls).parameters
+        kw = {"checkpoint": checkpoint} if "checkpoint" in accepts else {}
+        if "device" in accepts:
+            kw["device"] = device
+        return cls(**kw)
     raise ConfigError(None, "perception", f"unknown module '{name}' (one of {', '.join(BUILTIN)} or 'pkg.mod:Class')")
 
 
-_CACHE: dict[tuple[str, str | None], PerceptionModule] = {}
+_CACHE: dict[tuple[str, str | None, str], PerceptionModule] = {}
 
 
-def get_module(name: str, checkpoint: str | None = None) -> PerceptionModule:
-    """The process-wide instance of a module (networks are loaded once per worker)."""
-    key = (name, str(checkpoint) if checkpoint else None)
+def get_module(name: str, checkpoint: str | None = None, device: str = "cpu") -> PerceptionModule:
+    """The process-wide instance of a module on `device` (networks are loaded once per worker)."""
+    key = (name, str(checkpoint) if checkpoint else None, device)
     if key not in _CACHE:
-        _CACHE[key] = make_module(name, checkpoint)
+        _CACHE[key] = make_module(name, checkpoint, device)
     return _CACHE[key]

@@ -18,6 +18,9 @@ def register(subparsers) -> None:
     p.add_argument("--out", default="results/table3")
     p.add_argument("--workers", type=int, default=None, help="processes (default: CPU count; 0: in this process)")
     p.add_argument("--backend", choices=("pool", "ray"), default="pool")
+    p.add_argument("--device", default="cpu",
+                   help="where network modules run: cpu (default), cuda[:N], or auto (GPU if present); "
+                        "a device other than cpu enters the network trials' keys")
     p.add_argument("--resume", action="store_true",
                    help="skip trials already in OUT/trials.jsonl; error rows run again")
     errs = p.add_mutually_exclusive_group()
@@ -30,12 +33,13 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from occnav.bench import (check_out_dir, check_perception_names, check_rows_file, check_seed, check_trials,
-                              check_workers, load_experiment, run_bench)
+    from occnav.bench import (check_device, check_out_dir, check_perception_names, check_rows_file, check_seed,
+                              check_trials, check_workers, load_experiment, run_bench)
     from occnav.errors import ConfigError
 
     # the flags first: nothing may start on a sweep that cannot write its rows
     check_workers(args.workers)
+    device = check_device(args.device)
     if args.seed is not None:
         check_seed(args.seed)
     if args.trials is not None:
@@ -73,7 +77,7 @@ def run(args) -> int:
     import sys
 
     run_bench(exp, args.out, workers=args.workers, backend=args.backend, resume=args.resume,
-              report=False, progress=not args.no_progress,
+              report=False, progress=not args.no_progress, device=device,
               rerun_errors="none" if args.keep_errors else "infrastructure" if args.keep_trial_errors else "all")
     from occnav.report import build_report, is_error, load_rows
 

@@ -13,6 +13,9 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--checkpoint", default=None, help="model checkpoint (default: the shipped one)")
+    p.add_argument("--device", default="cpu",
+                   help="where a network module runs: cpu (default), cuda[:N], or auto (GPU if present); "
+                        "the row records it as perception_device")
     p.add_argument("--config", default=None, help="trial config YAML (TrialConfig fields, or a 'trial:' mapping)")
     p.add_argument("--animate", action="store_true",
                    help="also write replay.gif: the top view over time (observed and predicted voxels, the "
@@ -22,11 +25,12 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from occnav.bench import check_checkpoint, check_out_dir, check_seed
+    from occnav.bench import check_checkpoint, check_device, check_out_dir, check_seed
     from occnav.trial import TrialConfig, simulate, write_trial_outputs
 
     # before the simulation: a result that cannot be written would be lost at the last step
     check_seed(args.seed)
+    device = check_device(args.device)
     check_checkpoint(args.perception, args.checkpoint)
     check_out_dir(args.out)
     config = TrialConfig.from_yaml(args.config) if args.config else TrialConfig()
@@ -35,7 +39,7 @@ def run(args) -> int:
 
         raise ConfigError(None, "--animate-every", f"must be > 0, got {args.animate_every}")
     result = simulate(args.world, args.perception, args.seed, config, checkpoint=args.checkpoint,
-                      record_s=args.animate_every if args.animate else None)
+                      record_s=args.animate_every if args.animate else None, device=device)
     write_trial_outputs(result, args.out)
     if args.animate:
         from pathlib import Path

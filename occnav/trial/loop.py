@@ -49,26 +49,36 @@ def _snapshot(t: float, robot, sensing, replanner) -> dict:
             "occupied": np.packbits(occ), "predicted": np.packbits(pred), "shape": occ.shape,
             "path": np.asarray(path, dtype=np.float32), "fallback": replanner.on_fallback}
 
-def _module(perception, checkpoint):
-    from occnav.perception import get_module
+def _module(perception, checkpoint, device: str):
+    """(module, its name, the device it runs on) for a module name or a module object."""
+    from occnav.perception import effective_device, get_module
 
     if isinstance(perception, str):
-        return get_module(perception, checkpoint), perception
-    return perception, getattr(perception, "name", type(perception).__name__)
+        if device != "cpu":
+            from occrwkv.device import resolve_device
+
+            device = effective_device(perception, resolve_device(device, field="device"))
+        return get_module(perception, checkpoint, device), perception, device
+    # an object was built by the caller: only it knows where it runs
+    name = getattr(perception, "name", type(perception).__name__)
+    return perception, name, str(getattr(perception, "device", "cpu"))
 
 
 def simulate(world, perception="none", seed: int = 0, config: TrialConfig = TrialConfig(),
-             checkpoint: str | None = None, log=None, record_s: float | None = None) -> TrialResult:
+             checkpoint: str | None = None, log=None, record_s: float | None = None,
+             device: str = "cpu") -> TrialResult:
     """Run one trial. `perception`: a module name (see `occnav.perception`) or an object with
     its protocol; `log`: optional callable(str) receiving one line per planning decision;
-    `record_s`: keep a top-view snapshot every that many sim seconds (for a replay)."""
+    `record_s`: keep a top-view snapshot every that many sim seconds (for a replay); `device`:
+    where a network module runs (cpu, cuda[:N], auto), recorded in the row as
+    `perception_device` because GPU float results may differ from the CPU's."""
     import pybullet as p
 
     from occnav.robot import Robot, load_robot_config
     from occnav.world.build import build_world
 
     cfg, spec = config, resolve_world(world)
-    module, module_name = _module(perception, checkpoint)
+    module, module_name, module_device = _module(perception, checkpoint, device)
     module.reset(spec)
     robot_cfg = load_robot_config(cfg.robot)
     goal = np.array([spec.goal[0], spec.goal[1], 0.0])
@@ -113,6 +123,7 @@ def simulate(world, perception="none", seed: int = 0, config: TrialConfig = Tria
     row = trial_row(world=world, spec=spec, module_name=module_name, seed=seed, cfg=cfg, status=status,
                     error=error, state=robot.state, traj=traj_a, goal=goal, replanner=replanner,
                     perceiving=perceiving, clearance=clearance)
+    row["perception_device"] = module_device
     # where the wall time went (never read by the loop): experiments/perf/trial_profile.py
     wall = dict(sensing.wall_s)
     wall["map"] = wall.get("map", 0.0) + perceiving.fuse_wall_s
@@ -123,6 +134,6 @@ def simulate(world, perception="none", seed: int = 0, config: TrialConfig = Tria
 
 
 def run_trial(world, perception="none", seed: int = 0, config: TrialConfig = TrialConfig(),
-              checkpoint: str | None = None) -> dict:
+              checkpoint: str | None = None, device: str = "cpu") -> dict:
     """The flat JSON-able row of one trial (see `simulate` for the trajectory and map)."""
-    return simulate(world, perception, seed, config, checkpoint).row
+    return simulate(world, perception, seed, config, checkpoint, device=device).row
