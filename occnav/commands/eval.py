@@ -147,6 +147,11 @@ def _choose_threshold(args) -> int:
                                               for t in thresholds))
     if best["precision"] < MIN_PRECISION:
         print(f"warning: no threshold reaches precision {MIN_PRECISION}; took the most precise one")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"model": args.model, "checkpoint": str(ckpt), "split": args.split,
+                                         "data": str(args.data), "frames": len(ds), "chosen": best,
+                                         "rows": rows}, indent=2) + "\n")
     if ckpt.resolve().parent == WEIGHTS_DIR.resolve():
         record_fusion_threshold(ckpt.name, best, f"{args.split} split of {args.data} ({len(ds)} frames)")
         print(f"recorded p_obstacle_min {best['threshold']:g} for {ckpt.name} in {FUSION_FILE}")
