@@ -24,11 +24,13 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import shutil
+import signal
 import tempfile
+import threading
 from collections import Counter
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from contextlib import nullcontext
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from queue import Empty
@@ -63,10 +65,29 @@ def run(fn: Callable[[Any], Any], tasks: Sequence, workers: int = 0, *,
         _run_here(fn, tasks, done, initializer, initargs, on_progress)
         return results
     # a manager's queue, not a pipe: a worker killed while reporting holds no lock the others need
-    with (mp.get_context("spawn").Manager() if on_progress else nullcontext()) as manager:
+    with _sigterm_as_interrupt(), (mp.get_context("spawn").Manager() if on_progress else nullcontext()) as manager:
         queue = manager.Queue() if manager else None
         _run_pool(fn, tasks, workers, done, (initializer, initargs, queue), on_progress, max_deaths)
     return results
+
+
+@contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM (`kill`, a job scheduler) ends the run the way Ctrl-C does, through the cleanup
+    that stops the workers: by default it would end this process alone, and each orphaned
+    worker would finish its task (minutes of CPU for a trial) before it noticed."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 # ---- in the worker processes ------------------------------------------------------------
@@ -164,6 +185,7 @@ def _pass(fn, tasks, batch, workers, done, init, on_progress) -> tuple[list[int]
                     result = Failed(error=err)
                 done(i, result)
     except BaseException:
+        _stop_workers(ex)
         ex.shutdown(wait=False, cancel_futures=True)
         shutil.rmtree(marks, ignore_errors=True)
         raise
@@ -172,6 +194,14 @@ def _pass(fn, tasks, batch, workers, done, init, on_progress) -> tuple[list[int]
     running = {int(f.read_text(encoding="utf-8")) for f in Path(marks).iterdir() if f.suffix != ".tmp"}
     shutil.rmtree(marks, ignore_errors=True)
     return sorted(lost), running & set(lost)
+
+
+def _stop_workers(ex: ProcessPoolExecutor) -> None:
+    # shutdown() lets running tasks finish, and the executor has no public way to stop them
+    # before Python 3.14 (terminate_workers): an interrupted run must not leave them running
+    for proc in list((getattr(ex, "_processes", None) or {}).values()):
+        if proc.is_alive():
+            proc.terminate()
 
 
 def _drain(queue, on_progress) -> None:

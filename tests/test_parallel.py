@@ -63,3 +63,50 @@ def test_a_task_that_always_kills_its_worker_fails_after_the_limit_and_the_rest_
     results = parallel.run(_always_dies, list(range(4)), 2, on_result=lambda i, r: seen.append(i))
     assert results == [0, parallel.Failed(deaths=parallel.MAX_DEATHS), 4, 9]
     assert sorted(seen) == [0, 1, 2, 3]
+
+
+def _sleeps(job: tuple[str, int]) -> int:
+    folder, x = job
+    open(os.path.join(folder, f"{os.getpid()}.pid"), "w").close()
+    import time
+
+    time.sleep(120)
+    return x
+
+
+def test_a_terminated_run_stops_its_workers(tmp_path):
+    """SIGTERM to the caller (kill, a job scheduler) must not leave workers running their task."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); import test_parallel as t; "
+            "from occnav import parallel; parallel.run(t._sleeps, [(sys.argv[2], i) for i in range(2)], 2)")
+    proc = subprocess.Popen([sys.executable, "-c", code, os.path.dirname(__file__), str(tmp_path)])
+    deadline = time.monotonic() + 60
+    while len(list(tmp_path.glob("*.pid"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.2)
+    pids = [int(f.stem) for f in tmp_path.glob("*.pid")]
+    assert len(pids) == 2, "the workers never started"
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) != 0
+    deadline = time.monotonic() + 15
+    alive = pids
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.2)
+        alive = [p for p in pids if _alive(p)]
+    assert not alive, f"workers {alive} outlived the terminated run"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie (exited, not yet reaped by its dead parent's successor) is not running
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
