@@ -36,7 +36,6 @@ Experiment file (YAML; every key optional except `worlds`):
 """
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
 import os
@@ -277,11 +276,6 @@ def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None
     return hashlib.sha1(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
-@functools.lru_cache(maxsize=None)
-def _file_sha1(path: str, size: int, mtime_ns: int) -> str:
-    return hashlib.sha1(Path(path).read_bytes()).hexdigest()[:12]
-
-
 def module_fingerprint(perception: str, checkpoint: str | None) -> dict | None:
     """{weights, threshold} of a network module: a retrained checkpoint or a re-chosen threshold
     must not let `--resume` keep rows of the old one. None for modules that load no weights."""
@@ -292,9 +286,7 @@ def module_fingerprint(perception: str, checkpoint: str | None) -> dict | None:
     path = Path(checkpoint) if checkpoint else (reg.checkpoint if reg is not None else None)
     if path is None or not path.is_file():
         return None
-    st = path.stat()
-    return {"weights": _file_sha1(str(path.resolve()), st.st_size, st.st_mtime_ns),
-            "threshold": fusion_threshold(path)}
+    return {"weights": hashlib.sha1(path.read_bytes()).hexdigest()[:12], "threshold": fusion_threshold(path)}
 
 
 def make_tasks(exp: Experiment, device: str = "cpu") -> list[dict]:
@@ -303,13 +295,15 @@ def make_tasks(exp: Experiment, device: str = "cpu") -> list[dict]:
     from occnav.perception import effective_device
 
     devices = {perc: effective_device(perc, device) for perc in exp.perception}
+    # once per module, not per task: a checkpoint's hash reads the file, its threshold a YAML file
+    prints = {perc: module_fingerprint(perc, exp.checkpoint_for(perc)) for perc in exp.perception}
     tasks = []
     for world in exp.worlds:
         for i in range(exp.trials_per_world):
             seed = exp.seed + i
             for perc in exp.perception:
                 ckpt, dev = exp.checkpoint_for(perc), devices[perc]
-                h = config_hash(exp.trial, ckpt, module_fingerprint(perc, ckpt), dev)
+                h = config_hash(exp.trial, ckpt, prints[perc], dev)
                 key = f"{world}|{seed}|{perc}|{h}"
                 tasks.append({"world": world, "perception": perc, "seed": seed, "checkpoint": ckpt,
                               "device": dev, "config": exp.trial.to_dict(), "config_hash": h, "key": key})
