@@ -310,6 +310,18 @@ def make_tasks(exp: Experiment, device: str = "cpu") -> list[dict]:
     return tasks
 
 
+def longest_first(tasks: list[dict]) -> list[dict]:
+    """The tasks with networks first, each group in its own order. Why: a network trial costs
+    2-4x one without (measured: `experiments/perf/trial_profile.py`), and a pool that hands
+    them out last ends with one worker running them alone; rows never depend on the order."""
+    from occnav.perception import REGISTRY, parse_name
+
+    def cheap(task) -> bool:
+        reg = REGISTRY.get(parse_name(task["perception"])[0])
+        return reg is not None and reg.checkpoint is None   # none, oracle: no network to run
+    return sorted(tasks, key=cheap)
+
+
 def run_task(task: dict) -> dict:
     """One isolated trial: never raises for a failure inside the trial."""
     from occnav.trial import run_trial
@@ -482,7 +494,7 @@ def run_bench(exp: Experiment, out: str | Path = "results/table3", workers: int 
     elif jsonl.exists() and jsonl.stat().st_size:
         jsonl.rename(out / f"trials.{time.strftime('%Y%m%d-%H%M%S')}.jsonl.bak")
     done = finished_keys(jsonl, rerun_errors) if resume else set()
-    tasks = [t for t in make_tasks(exp, device) if t["key"] not in done]
+    tasks = longest_first([t for t in make_tasks(exp, device) if t["key"] not in done])
     preload = sorted({(t["perception"], t["checkpoint"], t["device"]) for t in tasks})
     workers = min(os.cpu_count() or 1, max(len(tasks), 1)) if workers is None else workers
     writer = RowWriter(jsonl)

@@ -35,7 +35,11 @@ class GridSpec:
     def index(self, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Integer indices [N, 3] of grid-frame points and a mask of those inside."""
         idx = np.floor((np.asarray(xyz)[:, :3] - self.origin) / self.voxel_m).astype(np.int64)
-        inside = np.all((idx >= 0) & (idx < np.array(self.dims)), axis=1)
+        inside = np.ones(len(idx), dtype=bool)
+        for a, n in enumerate(self.dims):  # column by column: np.all over a length-3 axis is slow
+            c = idx[:, a]
+            inside &= c >= 0
+            inside &= c < n
         return idx, inside
 
 

@@ -58,10 +58,10 @@ from occnav.configio import check_types, load_dataclass
 from occnav.errors import ConfigError
 from occnav.grid import NAV_GRID, GridSpec, pose_matrix, transform_points
 from occnav.rays import ray_box, rotate_rows
-from occrwkv.data.labels import CLASS_ID
+from occrwkv.data.labels import CLASS_ID, DRIVABLE_CLASSES
 from planners.api import FREE, OCCUPIED, UNKNOWN
 
-GROUND_CLASSES = tuple(CLASS_ID[n] for n in ("road", "parking", "sidewalk", "other-ground", "terrain"))
+GROUND_CLASSES = DRIVABLE_CLASSES   # predictions of these never become obstacles
 
 
 @dataclass(frozen=True)
@@ -149,7 +149,7 @@ class VoxelMap:
 
     def _ray_exit_t(self, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
         """Distance along each unit ray until it leaves the map box (slab method)."""
-        return np.maximum(ray_box(origin, dirs, self._box_lo, self._box_hi)[1], 0.0)
+        return np.maximum(ray_box(origin, dirs, self._box_lo, self._box_hi, enter=False)[1], 0.0)
 
     def _traversed(self, origin: np.ndarray, dirs: np.ndarray, lengths: np.ndarray) -> np.ndarray:
         """Flat indices of voxels sampled along rays origin + t * dirs, 0 < t < length."""
@@ -168,16 +168,19 @@ class VoxelMap:
         t *= ft(step / self.config.voxel_m)
         o = ((origin - self._box_lo) / self.config.voxel_m).astype(np.float32)
         itype = np.int32 if self.log_odds.size < 2 ** 31 else np.int64
-        flat = np.zeros(total, dtype=itype)
-        inside = np.ones(total, dtype=bool)
+        flat = inside = None
         for a, size in enumerate(self.dims):
             c = np.repeat(dirs[:, a].astype(np.float32), n)
             c *= t
             c += o[a]
-            inside &= c >= 0
-            inside &= c < size
-            flat *= size
-            flat += c.astype(itype)   # truncation is the floor for the c >= 0 that are kept
+            ok = c >= 0
+            ok &= c < size
+            inside = ok if inside is None else inside & ok
+            if flat is None:
+                flat = c.astype(itype)   # truncation is the floor for the c >= 0 that are kept
+            else:
+                flat *= size
+                flat += c.astype(itype)
         return flat[inside]
 
     def update(self, scan) -> None:
@@ -207,22 +210,26 @@ class VoxelMap:
         is_ground = hits_w[:, 2] < c.ground_z_m
         n_vox = self.log_odds.size
         free = np.zeros(n_vox, dtype=bool)
-        free[np.concatenate(free_parts)] = True
+        for part in free_parts:
+            free[part] = True
         hit = np.zeros(n_vox, dtype=bool)
         hit[self._flat(hits_w[~is_ground])] = True
-        ground = np.zeros(n_vox, dtype=bool)
-        ground[self._flat(hits_w[is_ground])] = True
+        ground_idx = self._flat(hits_w[is_ground])
         free &= ~hit
         if c.keep_after_hits:
             free &= self.hit_count.reshape(-1) < c.keep_after_hits
+        # the sets as index lists, once: each boolean-mask read or write scans the whole map
+        free_idx, hit_idx = np.flatnonzero(free), np.flatnonzero(hit)
         lo = self.log_odds.reshape(-1)
-        lo[free] = np.maximum(lo[free] + c.miss_log_odds, c.min_log_odds)
-        lo[hit] = np.minimum(lo[hit] + c.hit_log_odds, c.max_log_odds)
+        lo[free_idx] = np.maximum(lo[free_idx] + c.miss_log_odds, c.min_log_odds)
+        lo[hit_idx] = np.minimum(lo[hit_idx] + c.hit_log_odds, c.max_log_odds)
         hc = self.hit_count.reshape(-1)
-        hc[hit] = np.minimum(hc[hit].astype(np.int16) + 1, 255).astype(np.uint8)
+        hc[hit_idx] = np.minimum(hc[hit_idx].astype(np.int16) + 1, 255).astype(np.uint8)
         obs = self.observed.reshape(-1)
-        obs |= free | hit | ground
-        self.ground.reshape(-1)[ground] = True
+        obs[free_idx] = True
+        obs[hit_idx] = True
+        obs[ground_idx] = True
+        self.ground.reshape(-1)[ground_idx] = True
 
     # ---- predicted layer ------------------------------------------------------------
     def insert_prediction(self, labels: np.ndarray, grid: GridSpec = NAV_GRID, pose=(0.0, 0.0, 0.0, 0.0)) -> int:

@@ -35,24 +35,36 @@ def libm(fn, x: np.ndarray) -> np.ndarray:
     return np.fromiter(map(fn, x.ravel()), dtype=np.float64, count=x.size).reshape(x.shape)
 
 
-def ray_box(origin: np.ndarray, dirs: np.ndarray, lo, hi) -> tuple[np.ndarray, np.ndarray]:
-    """(t_enter, t_exit) [R] of rays origin + t * dirs through the box [lo, hi] (slab method).
+def ray_box(origin: np.ndarray, dirs: np.ndarray, lo, hi, enter: bool = True):
+    """(t_enter, t_exit) [R] of rays origin + t * dirs through the box [lo, hi] (slab method);
+    `enter=False`: t_exit alone (t_enter is None).
 
     A direction component of 0 puts no limit on that axis when the origin lies within its
     slab, and makes the ray miss (t_exit = -inf) when it lies outside; a ray misses the box
     when t_exit < max(t_enter, 0).
+
+    Axis by axis on [R] columns: the same IEEE operations as on the [R, 3] array, but numpy's
+    where() and its reductions over a length-3 axis cost ~3x more than these column passes.
     """
     lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / dirs
-        t1 = (lo - origin) * inv
-        t2 = (hi - origin) * inv
-    nan = np.isnan(t1) | np.isnan(t2)
-    near = np.where(nan, -np.inf, np.minimum(t1, t2))
-    far = np.where(nan, np.inf, np.maximum(t1, t2))
-    inside = (origin >= lo) & (origin <= hi)
-    far = np.where((dirs == 0) & ~inside, -np.inf, far)
-    return near.max(axis=1), far.min(axis=1)
+    origin = np.asarray(origin, dtype=np.float64)
+    near = far = None
+    for a in range(3):
+        d = dirs[:, a]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / d
+            t1 = (lo[a] - origin[a]) * inv
+            t2 = (hi[a] - origin[a]) * inv
+        f = np.maximum(t1, t2)          # NaN (0 * inf) where either is NaN: no limit
+        f[np.isnan(f)] = np.inf
+        if not lo[a] <= origin[a] <= hi[a]:
+            f[d == 0] = -np.inf
+        far = f if far is None else np.minimum(far, f)
+        if enter:
+            n = np.minimum(t1, t2)
+            n[np.isnan(n)] = -np.inf
+            near = n if near is None else np.maximum(near, n)
+    return near, far
 
 
 def wrap_angle(a: float) -> float:
