@@ -113,3 +113,32 @@ def occupancy_target(label: torch.Tensor, num_classes: int = 20) -> torch.Tensor
     """Completion aux target: 1 where 0 < label < num_classes, 0 where empty, 255 kept."""
     t = ((label > 0) & (label < num_classes)).long()
     return torch.where(label == IGNORE, torch.full_like(t, IGNORE), t)
+
+
+def hidden_obstacle_loss(logits: torch.Tensor, occupancy: torch.Tensor, label: torch.Tensor,
+                         free_classes=(), pos_weight: float = 1.0, ignore: int = IGNORE) -> torch.Tensor:
+    """Binary cross-entropy of p(obstacle) on the voxels the input did not see.
+
+    p(obstacle) is the softmax summed over the classes that are neither empty nor in
+    `free_classes` (drivable ground), the quantity a navigation map thresholds
+    (`occrwkv.fusion.obstacle_probability`); the loss covers the labelled voxels outside the
+    input occupancy and above the ground layer, where a completion has to infer. Why a term of
+    its own: in the class-weighted loss over all voxels these are a small share, and a network
+    that copies and thickens its input already scores well there (measured: 3.7 % of the hidden
+    obstacles found at 50 % precision). `pos_weight` weighs the obstacle voxels against the
+    (far more numerous) empty ones. logits [B, C, X, Y, Z]; occupancy, label [B, X, Y, Z]."""
+    c = logits.shape[1]
+    mask = (occupancy <= 0) & (label != ignore)
+    mask[..., 0] = False                     # the ground layer: a map drops predictions there
+    if not bool(mask.any()):
+        return logits.sum() * 0.0
+    free = torch.zeros(c, dtype=torch.bool, device=logits.device)
+    free[0] = True
+    free[[int(k) for k in free_classes]] = True
+    z = logits.movedim(1, -1)[mask]          # [N, C]
+    lse = torch.logsumexp(z, dim=1)
+    log_p = torch.logsumexp(z[:, ~free], dim=1) - lse      # log p(obstacle)
+    log_q = torch.logsumexp(z[:, free], dim=1) - lse       # log (1 - p(obstacle))
+    t = label[mask]
+    obstacle = (t > 0) & ~free[t.long().clamp_max(c - 1)]
+    return -(pos_weight * log_p[obstacle].sum() + log_q[~obstacle].sum()) / mask.sum()

@@ -53,7 +53,8 @@ from .config import resolve_config
 from .configio import check_types, load_dataclass, read_yaml
 from .errors import OccRWKVError
 from .distributed import DistInfo, all_finite, barrier, broadcast_flag, cleanup, init_distributed
-from .losses import class_frequencies
+from .data.labels import DRIVABLE_CLASSES
+from .losses import class_frequencies, hidden_obstacle_loss
 from .metrics import SSCConfusion
 
 
@@ -102,6 +103,8 @@ class TrainConfig:
     init_from: str | os.PathLike | None = None  # start from this checkpoint's weights (fresh optimiser)
     val_frames: int | None = None        # validate on N frames spread over the val split
     val_every_steps: int | None = None   # also validate every N steps (runs shorter than an epoch)
+    hidden_obstacle_weight: float = 0.0  # + this x `losses.hidden_obstacle_loss` (0: the model's loss alone)
+    hidden_pos_weight: float = 1.0       # that term's weight of hidden obstacle voxels against hidden empty ones
 
     def __post_init__(self):
         check_types(self, None, TrainConfigError)
@@ -118,6 +121,10 @@ class TrainConfig:
         if self.time_limit_min is not None and not self.time_limit_min > 0:
             raise TrainConfigError(None, "time_limit_min", f"must be > 0 minutes (or null: no limit), "
                                                            f"got {self.time_limit_min}")
+        if not self.hidden_obstacle_weight >= 0:
+            raise TrainConfigError(None, "hidden_obstacle_weight", f"must be >= 0, got {self.hidden_obstacle_weight}")
+        if not self.hidden_pos_weight > 0:
+            raise TrainConfigError(None, "hidden_pos_weight", f"must be > 0, got {self.hidden_pos_weight}")
         if self.log not in ("csv", "none"):
             raise TrainConfigError(None, "log", f"unknown logger {self.log!r} (csv or none)")
 
@@ -349,6 +356,11 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
                 batch = _to_device(batch, device)
                 outputs = net(batch)
                 total, parts = model.loss(outputs, batch)
+                if tc.hidden_obstacle_weight > 0:
+                    hidden = hidden_obstacle_loss(outputs["logits"], batch["occupancy"], batch["label"],
+                                                  DRIVABLE_CLASSES, tc.hidden_pos_weight)
+                    total = total + tc.hidden_obstacle_weight * hidden
+                    parts = dict(parts or {}, hidden_obstacle=float(hidden.detach()), total=float(total.detach()))
                 if not all_finite(total, info):
                     raise TrainingDiverged(
                         f"loss is {float(total.detach())} at epoch {epoch + 1}, step {step + 1} "

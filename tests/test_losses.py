@@ -71,3 +71,47 @@ def test_class_frequencies_count_voxels_and_points():
 def test_occupancy_target_maps_classes_to_occupied_and_keeps_ignore():
     t = occupancy_target(torch.tensor([0, 1, 19, 255]))
     assert t.tolist() == [0, 1, 1, 255]
+
+
+def test_hidden_obstacle_loss_is_the_bce_of_p_obstacle_on_unseen_voxels():
+    from occrwkv.data.labels import DRIVABLE_CLASSES
+    from occrwkv.losses import hidden_obstacle_loss
+
+    g = torch.Generator().manual_seed(1)
+    logits = torch.randn(2, 20, 5, 4, 3, generator=g, dtype=torch.float64, requires_grad=True)
+    occ = (torch.rand(2, 5, 4, 3, generator=g) > 0.6).float()
+    label = torch.randint(0, 20, (2, 5, 4, 3), generator=g)
+    label[0, 1, 1, 1] = 255
+    occ[0, 0, 0, 1] = 1.0
+    loss = hidden_obstacle_loss(logits, occ, label, DRIVABLE_CLASSES, pos_weight=3.0)
+    p = torch.softmax(logits.detach(), dim=1)
+    p_obs = 1.0 - p[:, [0, *DRIVABLE_CLASSES]].sum(dim=1)
+    mask = (occ == 0) & (label != 255)
+    mask[..., 0] = False
+    obstacle = (label > 0) & ~torch.isin(label, torch.tensor(DRIVABLE_CLASSES))
+    expect = -(3.0 * p_obs[mask & obstacle].log().sum() + (1 - p_obs[mask & ~obstacle]).log().sum()) / mask.sum()
+    assert abs(loss.item() - expect.item()) < 1e-10
+    loss.backward()
+    # an observed voxel, an ignored one and the ground layer take no gradient from this term
+    assert torch.all(logits.grad[:, :, :, :, 0] == 0)
+    assert torch.all(logits.grad[0, :, 0, 0, 1] == 0)
+    assert torch.all(logits.grad[0, :, 1, 1, 1] == 0)
+    assert logits.grad.abs().sum() > 0
+
+
+def test_hidden_obstacle_loss_of_a_fully_observed_grid_is_zero():
+    from occrwkv.losses import hidden_obstacle_loss
+
+    logits = torch.randn(1, 20, 3, 3, 3, requires_grad=True)
+    loss = hidden_obstacle_loss(logits, torch.ones(1, 3, 3, 3), torch.zeros(1, 3, 3, 3, dtype=torch.long))
+    assert loss.item() == 0.0
+    loss.backward()
+
+
+def test_train_config_rejects_a_negative_hidden_weight():
+    from occrwkv.train import TrainConfig, TrainConfigError
+
+    with pytest.raises(TrainConfigError, match="hidden_obstacle_weight"):
+        TrainConfig(hidden_obstacle_weight=-1.0)
+    with pytest.raises(TrainConfigError, match="hidden_pos_weight"):
+        TrainConfig(hidden_pos_weight=0.0)

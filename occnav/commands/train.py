@@ -13,7 +13,8 @@ from occnav.errors import ConfigError
 CLI_DEFAULTS = {"epochs": 80}
 # flags that set a TrainConfig field of the same name (parsed with default None: "not given")
 _FIELD_FLAGS = ("resume", "epochs", "batch_size", "lr", "lr_decay", "seed", "workers", "time_limit_min",
-                "max_frames", "val_every", "init_from", "val_frames", "val_every_steps", "device", "log")
+                "max_frames", "val_every", "init_from", "val_frames", "val_every_steps", "device", "log",
+                "hidden_obstacle_weight", "hidden_pos_weight")
 
 
 def register(subparsers) -> None:
@@ -44,6 +45,10 @@ def register(subparsers) -> None:
                    help="validate on this many frames spread evenly over the val split (default: all)")
     p.add_argument("--val-every-steps", type=int, default=None,
                    help="also validate (and keep the best) every N steps, for runs shorter than an epoch")
+    p.add_argument("--hidden-obstacle-weight", type=float, default=None, metavar="W",
+                   help="add W x the p(obstacle) cross-entropy on voxels the input did not see (default 0)")
+    p.add_argument("--hidden-pos-weight", type=float, default=None, metavar="W",
+                   help="that term's weight of hidden obstacle voxels against hidden empty ones (default 1)")
     p.add_argument("--device", default=None, help="cpu (default), cuda[:N], or auto (GPU if present)")
     p.add_argument("--log", choices=("csv", "none"), default=None)
     p.set_defaults(func=run)

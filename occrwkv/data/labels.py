@@ -15,6 +15,9 @@ CLASS_NAMES: tuple[str, ...] = (
 NUM_CLASSES = len(CLASS_NAMES)  # 20
 IGNORE = 255
 CLASS_ID = {name: i for i, name in enumerate(CLASS_NAMES)}
+# The ground a robot drives on: never an obstacle for a planner (occnav's map drops these
+# predictions; the hidden-obstacle loss counts them with empty).
+DRIVABLE_CLASSES = tuple(CLASS_ID[n] for n in ("road", "parking", "sidewalk", "other-ground", "terrain"))
 
 # raw SemanticKITTI id -> learning id
 LEARNING_MAP: dict[int, int] = {
