@@ -117,3 +117,15 @@ def test_ddp_gloo_one_step_two_processes(data, tmp_path):
     assert set(r0) == set(init) and all(torch.equal(r0[k], r1[k]) for k in r0)
     assert any(not torch.equal(r0[k], init[k].detach()) for k in r0)
     assert (out / "last.pt").is_file()
+
+
+def test_hidden_obstacle_term_enters_the_logged_loss(data, tmp_path):
+    base = train("sconet", "tiny", data, tmp_path / "a", epochs=1, batch_size=1, seed=3, max_steps=1, progress=False)
+    with_term = train("sconet", "tiny", data, tmp_path / "b", epochs=1, batch_size=1, seed=3, max_steps=1,
+                      hidden_obstacle_weight=5.0, hidden_pos_weight=2.0, progress=False)
+    assert base.step == with_term.step == 1
+    a = list(csv.DictReader(open(tmp_path / "a" / "steps.csv")))[0]
+    b = list(csv.DictReader(open(tmp_path / "b" / "steps.csv")))[0]
+    assert "hidden_obstacle" not in a and float(b["hidden_obstacle"]) > 0
+    # same seed, same frame, same weights: the totals differ by exactly the weighted term
+    assert abs(float(b["loss"]) - float(a["loss"]) - 5.0 * float(b["hidden_obstacle"])) < 1e-3
