@@ -70,3 +70,39 @@ def test_first_argmax_equals_torch_argmax_and_takes_the_first_of_ties():
     x[0, 7] = float("nan")
     with pytest.raises(ValueError, match="NaN"):
         first_argmax(x)
+
+
+def test_sconet_fused_eval_head_equals_the_layer_by_layer_head(monkeypatch):
+    import occrwkv
+    import occrwkv.models.sconet as sconet
+
+    torch.manual_seed(0)
+    model = occrwkv.build("sconet", "tiny").eval()
+    # non-trivial BatchNorm statistics, so that folding them into the convs is exercised
+    for m in model.modules():
+        if isinstance(m, torch.nn.modules.batchnorm._BatchNorm):
+            m.running_mean.uniform_(-0.5, 0.5)
+            m.running_var.uniform_(0.5, 2.0)
+    head = model.head if hasattr(model, "head") else next(m for m in model.modules() if isinstance(m, sconet.SegmentationHead))
+    z, h, w = 8, 16, 16
+    x2d = torch.randn(1, z, h, w)
+    with torch.no_grad():
+        fused = head(x2d)
+        monkeypatch.setattr(sconet, "_FUSED_CONV", False)
+        plain = head(x2d)
+        with torch.enable_grad():
+            reference = head(x2d)   # the training path: NCDHW, no channels-last, no fusion
+    assert fused.is_contiguous() and fused.shape == reference.shape
+    assert torch.allclose(fused, reference, atol=1e-4, rtol=1e-4)
+    assert torch.allclose(plain, reference, atol=1e-4, rtol=1e-4)
+
+
+def test_ncdhw_copy_equals_contiguous():
+    from occrwkv.models.common import channels_last_3d, ncdhw
+
+    x = torch.randn(2, 5, 3, 4, 6)
+    cl = channels_last_3d(x)
+    assert cl.is_contiguous(memory_format=torch.channels_last_3d)
+    assert torch.equal(ncdhw(cl), x) and ncdhw(cl).is_contiguous()
+    one = torch.randn(1, 1, 3, 4, 5)
+    assert torch.equal(channels_last_3d(one), one)

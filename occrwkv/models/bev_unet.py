@@ -71,6 +71,6 @@ class BEVUNet(nn.Module):
             feats.append(h)
         for i, up in enumerate(self.up):
             h = up(h, feats[3 - i])
-        out = self.outc(self.dropout(h.contiguous()))  # NCHW: logits in (class, z, y, x) order
+        out = self.outc.forward_nchw(self.dropout(h))  # NCHW: logits in (class, z, y, x) order
         B, _, H, W = out.shape
         return out.view(B, self.K, self.Z, H, W).permute(0, 1, 4, 3, 2)

@@ -8,9 +8,42 @@ from torch import nn
 from ..ops.scatter import scatter_max, scatter_mean
 
 
-def _onednn_ok(x: torch.Tensor) -> bool:
+def channels_last_3d(x: torch.Tensor) -> torch.Tensor:
+    """x [N, C, D, H, W] in channels_last_3d memory order (a view when C == 1)."""
+    if x.shape[1] == 1 and x.is_contiguous():
+        # C == 1 strides are ambiguous and torch keeps them NCDHW; these say NDHWC to oneDNN
+        N, C, D, H, W = x.shape
+        return x.as_strided(x.shape, (D * H * W, 1, H * W, W, 1))
+    return x.contiguous(memory_format=torch.channels_last_3d)
+
+
+def ncdhw(x: torch.Tensor) -> torch.Tensor:
+    """Contiguous (NCDHW) copy of a channels_last_3d x [N, C, D, H, W]: one 2D transpose per
+    sample, ~5x faster than the 5D permuted copy of .contiguous() on the CPU."""
+    N, C = x.shape[:2]
+    rows = x.permute(0, 2, 3, 4, 1).reshape(N, -1, C)  # a view
+    out = torch.empty(x.shape, dtype=x.dtype, device=x.device)
+    for n in range(N):
+        out[n].view(C, -1).copy_(rows[n].t())
+    return out
+
+
+def is_channels_last_3d(x: torch.Tensor) -> bool:
+    return x.dim() == 5 and x.stride(1) == 1 and x.is_contiguous(memory_format=torch.channels_last_3d)
+
+
+def onednn_ok(x: torch.Tensor) -> bool:
     return (x.device.type == "cpu" and x.dtype == torch.float32 and x.dim() == 5
             and torch.backends.mkldnn.is_available() and torch.backends.mkldnn.enabled)
+
+
+def fold_bn(weight: torch.Tensor, bias: torch.Tensor | None, bn: nn.modules.batchnorm._BatchNorm):
+    """(weight, bias) of conv -> eval-mode bn as one conv (running statistics)."""
+    invstd = 1 / torch.sqrt(bn.running_var + bn.eps)  # as BatchNorm computes it
+    alpha = bn.weight * invstd if bn.affine else invstd
+    shift = (bn.bias if bn.affine else 0.0) - bn.running_mean * alpha
+    w = weight * alpha.view(-1, *([1] * (weight.dim() - 1)))
+    return w, shift if bias is None else torch.addcmul(shift, bias, alpha)
 
 
 class _OneDNNSameConv3d(torch.autograd.Function):
@@ -56,11 +89,15 @@ class Conv3d(nn.Conv3d):
     on 16x128x128: 230 ms -> 35 ms; Geo block_1: 9 -> 2 ms). 1x1x1 convs stay native (faster
     there), as do all Conv2d (measured: no gain). Stride-1 'same' convs also take their
     gradients from oneDNN (_OneDNNSameConv3d); others keep autograd's backward. Same
-    parameters and state_dict as nn.Conv3d; results equal up to float summation order."""
+    parameters and state_dict as nn.Conv3d; results equal up to float summation order.
+    A channels_last_3d input gives a channels_last_3d output (oneDNN's brgemm kernels: 1.6x
+    faster for 8 channels, 2.7x for 8 -> 20, and no reorder of the output)."""
 
     def _conv_forward(self, x, weight, bias):
         if (self.padding_mode == "zeros" and not isinstance(self.padding, str)
-                and max(self.kernel_size) > 1 and _onednn_ok(x)):
+                and max(self.kernel_size) > 1 and onednn_ok(x)):
+            if weight.shape[1] == 1 and is_channels_last_3d(x):
+                weight = channels_last_3d(weight)  # a 1-channel input alone reads as NCDHW to oneDNN
             same = (self.groups == 1 and all(s == 1 for s in self.stride) and all(
                 2 * p == d * (k - 1) for p, d, k in zip(self.padding, self.dilation, self.kernel_size)))
             if same and torch.is_grad_enabled() and (x.requires_grad or weight.requires_grad):
@@ -82,15 +119,31 @@ class Pointwise2d(nn.Conv2d):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         B, C, H, W = x.shape
         w = self.weight.view(self.out_channels, C)
-        if not x.is_contiguous() and x.is_contiguous(memory_format=torch.channels_last):
+        if _channels_last_2d(x):
             # channels-last maps: [B*H*W, C] rows, the output stays channels-last
             y = F.linear(x.permute(0, 2, 3, 1), w, self.bias)
             return y.permute(0, 3, 1, 2)
-        if self.bias is None:
-            y = torch.matmul(w, x.reshape(B, C, H * W))
+        return self.forward_nchw(x)
+
+    def forward_nchw(self, x: torch.Tensor) -> torch.Tensor:
+        """The same map, always returned contiguous NCHW. A channels-last x is read as the
+        GEMM's transposed operand: no NCHW copy of it (bit-identical products, ~30 % faster
+        for the OccRWKV heads)."""
+        B, C, H, W = x.shape
+        w = self.weight.view(self.out_channels, C)
+        if _channels_last_2d(x):
+            src = x.permute(0, 2, 3, 1).reshape(B, H * W, C).transpose(1, 2)  # a view
         else:
-            y = torch.baddbmm(self.bias.view(1, -1, 1), w.expand(B, -1, -1), x.reshape(B, C, H * W))
+            src = x.reshape(B, C, H * W)
+        if self.bias is None:
+            y = torch.matmul(w, src)
+        else:
+            y = torch.baddbmm(self.bias.view(1, -1, 1), w.expand(B, -1, -1), src)
         return y.view(B, self.out_channels, H, W)
+
+
+def _channels_last_2d(x: torch.Tensor) -> bool:
+    return not x.is_contiguous() and x.is_contiguous(memory_format=torch.channels_last)
 
 
 def double_conv(cin: int, cout: int) -> nn.Sequential:

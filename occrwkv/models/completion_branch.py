@@ -10,7 +10,7 @@ import torch
 from torch import nn
 
 from ..config import ModelConfig
-from .common import Conv3d, ResBlock3d
+from .common import Conv3d, ResBlock3d, channels_last_3d, ncdhw, onednn_ok
 from .rwkv_adapter import make_bev_rwkv
 
 
@@ -39,13 +39,17 @@ class CompletionBranch(nn.Module):
     def forward(self, occupancy: torch.Tensor, want_aux: bool):
         """occupancy [B, X, Y, Z] -> (BEV maps [B, C_s, Y/s, X/s], aux logits [B, 2, X/s, Y/s, Z/s])."""
         x = occupancy.float().permute(0, 3, 2, 1).unsqueeze(1)  # [B, 1, Z, Y, X]
+        # inference only: the oneDNN backward (common._OneDNNSameConv3d) is written for NCDHW
+        cl = onednn_ok(x) and not torch.is_grad_enabled()
+        if cl:  # oneDNN's 3D convs run ~2x faster on NDHWC than on NCDHW (common.Conv3d)
+            x = channels_last_3d(x.contiguous())
         r1 = self.block_1(self.in_layer(x))
         r2 = self.block_2(r1)
         r3 = self.block_3(r2)
         bevs = []
         for r, head in zip((r1, r2, r3), (self.bev_1, self.bev_2, self.bev_3)):
             B, C, D, H, W = r.shape
-            bevs.append(head(r.reshape(B, C * D, H, W)))
+            bevs.append(head((ncdhw(r) if cl else r).reshape(B, C * D, H, W)))  # channels (c, z)
         if self.rwkv is not None:
             bevs = [blk(b) for blk, b in zip(self.rwkv, bevs)]
         aux = [a(r).permute(0, 1, 4, 3, 2) for a, r in zip(self.aux, (r1, r2, r3))] if want_aux else []

@@ -17,7 +17,7 @@ from torch import nn
 from ..config import ModelConfig
 from ..losses import class_weights
 from .base import SSCModel
-from .common import Conv3d
+from .common import Conv3d, channels_last_3d, fold_bn, ncdhw, onednn_ok
 
 
 def _dw_sep(cin: int, cout: int) -> nn.Sequential:
@@ -71,6 +71,12 @@ class ChannelTokenAttention(nn.Module):
         return self.fc_o(self.fc_v(t) * self.fc_k(t)).reshape(B, C, H, W)
 
 
+# oneDNN's fused conv(+add)(+relu) kernels, as torch's own inductor calls them: not public API,
+# so a torch without them takes the unfused path (same results up to rounding)
+_FUSED_CONV = (hasattr(torch.ops.mkldnn, "_convolution_pointwise")
+               and hasattr(torch.ops.mkldnn._convolution_pointwise_, "binary"))
+
+
 class SegmentationHead(nn.Module):
     """LMSCNet's 3D head: Conv3d 1 -> 8, three dilated residual branches (1, 2, 3), Conv3d 8 -> K."""
 
@@ -83,10 +89,44 @@ class SegmentationHead(nn.Module):
         self.conv_classes = Conv3d(planes, num_classes, 3, padding=1)
 
     def forward(self, x2d: torch.Tensor) -> torch.Tensor:
-        """[B, Z, H, W] -> [B, K, Z, H, W]."""
-        x = torch.relu(self.conv0(x2d.unsqueeze(1)))
-        y = sum(b(x) for b in self.branches)
-        return self.conv_classes(torch.relu(y + x))
+        """[B, Z, H, W] -> [B, K, Z, H, W] (contiguous)."""
+        x = x2d.unsqueeze(1)
+        # inference only: the oneDNN backward (common._OneDNNSameConv3d) is written for NCDHW
+        cl = onednn_ok(x) and not torch.is_grad_enabled()
+        if cl:  # oneDNN's 3D convs on 8 channels are 1.6 to 2.7x faster on NDHWC (common.Conv3d)
+            x = channels_last_3d(x.contiguous())
+            if not self.training and _FUSED_CONV:
+                return ncdhw(self._fused_eval(x))
+        x = torch.relu_(self.conv0(x))
+        y = self.branches[0](x)
+        for b in self.branches[1:]:  # = sum(...) without its leading 0 + and its copies
+            y = y.add_(b(x))
+        out = self.conv_classes(torch.relu_(y.add_(x)))
+        # back to NCDHW: the post-processing reduces over the outer (class) axis
+        return ncdhw(out) if cl else out
+
+    def _fused_eval(self, x: torch.Tensor) -> torch.Tensor:
+        """forward's head in eval mode on oneDNN: BatchNorms folded into the convs, ReLUs and
+        the branch sum fused into them (each fused op is exact; the folding rounds the weights
+        once more). Why: the 3^3 convs are at the kernel's speed, so what is left to cut is the
+        separate BN / ReLU / add passes and their fresh 8 MB outputs (page faults)."""
+        pw, acc = torch.ops.mkldnn._convolution_pointwise, torch.ops.mkldnn._convolution_pointwise_.binary
+
+        def conv(c, inp, bn=None, relu=False, into=None):
+            w, b = (c.weight, c.bias) if bn is None else fold_bn(c.weight, c.bias, bn)
+            if w.shape[1] == 1:
+                w = channels_last_3d(w)  # a 1-channel input alone reads as NCDHW to oneDNN
+            args = (inp, w, b, list(c.padding), list(c.stride), list(c.dilation), c.groups)
+            if into is not None:
+                return acc(into, *args, "add", 1.0, "relu" if relu else None, [], "")
+            return pw(*args, "relu" if relu else "none", [], "")
+
+        x = conv(self.conv0, x, relu=True)
+        y = None
+        for c1, bn1, _, c2, bn2 in self.branches:
+            h = conv(c1, x, bn1, relu=True)
+            y = conv(c2, h, bn2) if y is None else conv(c2, h, bn2, into=y)
+        return conv(self.conv_classes, torch.relu_(y.add_(x)))
 
 
 class _BEVNet(SSCModel):

@@ -68,6 +68,11 @@ class QShift(nn.Module):
         return q_shift(x, hw, self.shift, self.gamma)
 
 
+def _inplace_ok(*ts: torch.Tensor) -> bool:
+    """Whether fresh intermediates may be overwritten: no autograd graph records them."""
+    return not torch.is_grad_enabled() or not any(t.requires_grad for t in ts)
+
+
 def _ratios(layer_id: int, n_layer: int) -> tuple[float, float]:
     r01 = layer_id / (n_layer - 1) if n_layer > 1 else 0.0
     r10 = 1.0 - layer_id / n_layer
@@ -122,11 +127,13 @@ class SpatialMix(nn.Module):
         xr = torch.addcmul(xx, dx, self.spatial_mix_r)
         k = self.key(xk)
         v = self.value(xv)
-        sr = torch.sigmoid(self.receptance(xr))
         y = bi_wkv(self.spatial_decay / T, self.spatial_first / T, k, v, factors=self._cached_factors(T))
         if self.key_norm is not None:
             y = self.key_norm(y)
-        return self.output(sr * y)
+        r = self.receptance(xr)
+        if _inplace_ok(r, y):  # same values without two fresh [B, T, C] outputs
+            return self.output(torch.sigmoid_(r).mul_(y))
+        return self.output(torch.sigmoid(r) * y)
 
 
 class ChannelMix(nn.Module):
@@ -152,9 +159,14 @@ class ChannelMix(nn.Module):
         dx = x - xx
         xk = torch.addcmul(xx, dx, self.spatial_mix_k)
         xr = torch.addcmul(xx, dx, self.spatial_mix_r)
-        k = torch.square(torch.relu(self.key(xk)))
+        k = self.key(xk)
+        inplace = _inplace_ok(k)
+        # relu then square in place: the [B, T, 4C] hidden map is the block's largest tensor
+        k = torch.relu_(k).mul_(k) if inplace else torch.square(torch.relu(k))
         if self.key_norm is not None:
             k = self.key_norm(k)
+        if inplace:
+            return torch.sigmoid_(self.receptance(xr)).mul_(self.value(k))
         return torch.sigmoid(self.receptance(xr)) * self.value(k)
 
 
@@ -173,9 +185,10 @@ class VRWKVBlock(nn.Module):
     def forward(self, x: torch.Tensor, hw: tuple[int, int]) -> torch.Tensor:
         if self.ln0 is not None:
             x = self.ln0(x)
-        x = x + self.att(self.ln1(x), hw)
-        x = x + self.ffn(self.ln2(x), hw)
-        return x
+        a = self.att(self.ln1(x), hw)
+        x = a.add_(x) if _inplace_ok(a) else x + a  # a + x == x + a, into a's buffer
+        f = self.ffn(self.ln2(x), hw)
+        return f.add_(x) if _inplace_ok(f) else x + f
 
 
 class BEVRWKV(nn.Module):

@@ -22,7 +22,7 @@ demand), is cached in ``SparseTensor.indice_dict`` under (indice_key, k);
 
 Compute, chosen per call by memory (``IM2COL_BYTES``):
 * im2col: gather a zero-padded [N, k^3 * C_in] matrix from the neighbour table and do one GEMM
-  (fastest on the CPU);
+  (fastest on the CPU); without autograd, a block of rows at a time into reused buffers;
 * per offset: gather the pairs' inputs, one [n_d, C_in] @ [C_in, C_out] product per offset,
   ``index_add_`` into the output (memory O(N * C), a Python loop over the 27 offsets only).
 Both are plain autograd ops, so gradients w.r.t. features and weights are exact.
@@ -41,7 +41,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["SparseTensor", "Rulebook", "build_rulebook", "SubMConv3d", "IM2COL_BYTES", "DENSE_TABLE_ENTRIES"]
+__all__ = ["SparseTensor", "Rulebook", "build_rulebook", "SubMConv3d", "IM2COL_BYTES", "DENSE_TABLE_ENTRIES",
+           "CHUNK_BYTES"]
 
 # Largest im2col matrix (bytes) before falling back to the per-offset loop.
 IM2COL_BYTES = 256 * 2**20
@@ -148,6 +149,28 @@ def build_rulebook(coords: torch.Tensor, spatial_shape, kernel_size: int) -> Rul
     return Rulebook(kernel_size, src)
 
 
+# Bytes of one chunk's im2col rows in the no-grad path (a few MB: stays in L2/L3 and the
+# buffer is reused, where the whole matrix, 80+ MB for the paper grid, is page-faulted afresh).
+CHUNK_BYTES = 8 * 2**20
+
+
+def _im2col_chunked(padded: torch.Tensor, neighbours: torch.Tensor, wmat: torch.Tensor) -> torch.Tensor:
+    """cols @ wmat (cols = padded[neighbours] flattened per row) a block of rows at a time,
+    into preallocated buffers (no autograd). Each output row is the same GEMM row as with
+    the whole matrix."""
+    N, K = neighbours.shape
+    C = padded.shape[1]
+    rows = max(64, min(N, CHUNK_BYTES // max(1, K * C * padded.element_size())))
+    flat = neighbours.reshape(-1)
+    out = padded.new_empty((N, wmat.shape[1]))
+    buf = padded.new_empty((rows * K, C))
+    for s in range(0, N, rows):
+        e = min(N, s + rows)
+        cols = torch.index_select(padded, 0, flat[s * K:e * K], out=buf[:(e - s) * K])
+        torch.mm(cols.view(e - s, K * C), wmat, out=out[s:e])
+    return out
+
+
 class SubMConv3d(nn.Module):
     """Submanifold 3D convolution on a :class:`SparseTensor` (spconv.SubMConv3d semantics).
 
@@ -190,10 +213,13 @@ class SubMConv3d(nn.Module):
                 self.mode == "auto" and N * K * self.in_channels * feats.element_size() <= IM2COL_BYTES)
             if use_im2col:
                 padded = torch.cat([feats, feats.new_zeros((1, feats.shape[1]))], dim=0)
-                # index_select on the flat table: ~3x faster than advanced indexing on the CPU
-                cols = padded.index_select(0, rb.neighbours.reshape(-1)).view(N, K * self.in_channels)
                 wmat = w.permute(2, 1, 0).reshape(K * self.in_channels, self.out_channels)
-                out = cols @ wmat
+                if torch.is_grad_enabled() and (feats.requires_grad or self.weight.requires_grad):
+                    # index_select on the flat table: ~3x faster than advanced indexing on the CPU
+                    cols = padded.index_select(0, rb.neighbours.reshape(-1)).view(N, K * self.in_channels)
+                    out = cols @ wmat
+                else:
+                    out = _im2col_chunked(padded, rb.neighbours, wmat)
             else:
                 centre = K // 2
                 out = feats @ w[:, :, centre].t()
