@@ -21,7 +21,8 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-THRESHOLDS = (0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.95, 0.98)
+# every 0.05 (a checkpoint's p(obstacle) calibration sets where its precision crosses the target)
+THRESHOLDS = (0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 0.98)
 MIN_PRECISION = 0.5
 # distance rings (voxels, [lo, hi)) to the nearest observed obstacle column
 RINGS = ((0, 1), (1, 2), (2, 4), (4, 8), (8, None))

@@ -126,3 +126,20 @@ def test_score_json_into_a_file_path_fails_before_scoring(tmp_path, capsys):
                "--json", str(blocker / "s.json")])
     captured = capsys.readouterr()
     assert rc == 2 and "--json" in captured.err and "frames" not in captured.out
+
+
+def test_eval_records_a_threshold_only_when_asked_and_only_for_a_shipped_checkpoint(tmp_path, capsys):
+    import shutil
+
+    from occnav.perception import SHIPPED_CHECKPOINTS
+
+    data = tmp_path / "data"
+    data.mkdir()
+    assert main(["eval", "--model", "occrwkv", "--data", str(data), "--record"]) == 2
+    assert "--record: records what --choose-threshold chose" in capsys.readouterr().err
+    copy = tmp_path / "mine.pt"
+    shutil.copy(SHIPPED_CHECKPOINTS["occrwkv"], copy)
+    assert main(["eval", "--model", "occrwkv", "--checkpoint", str(copy), "--data", str(data),
+                 "--choose-threshold", "--record"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "mine.pt" in err[0] and "only a shipped checkpoint" in err[0]

@@ -47,7 +47,10 @@ def register(subparsers) -> None:
                         "semantic-kitti-api scripts")
     p.add_argument("--choose-threshold", action="store_true",
                    help="choose the fusion confidence threshold of --model on this split (use val, never a "
-                        "benchmark world) and record it in occrwkv/weights/fusion.yaml for a shipped checkpoint")
+                        "benchmark world) and print its table")
+    p.add_argument("--record", action="store_true",
+                   help="with --choose-threshold: record the chosen threshold for the shipped checkpoint in "
+                        "occrwkv/weights/fusion.yaml (what trials use by default)")
     p.set_defaults(func=run)
 
 
@@ -67,6 +70,8 @@ def run(args) -> int:
         from occnav.bench import check_out_file
 
         check_out_file(args.json, "--json")   # before the evaluation, not after it
+    if args.record and not args.choose_threshold:
+        raise ConfigError(None, "--record", "records what --choose-threshold chose: give both")
     if args.choose_threshold:
         return _choose_threshold(args)
     if args.write_predictions is not None:
@@ -126,6 +131,11 @@ def _choose_threshold(args) -> int:
     ckpt = Path(args.checkpoint or _shipped(args.model))
     if not ckpt.is_file():
         raise ConfigError(str(ckpt), None, f"checkpoint of {args.model} not found")
+    # Why a flag: a table on a few frames or of a candidate checkpoint must not silently replace
+    # the threshold the benchmark's trials read
+    if args.record and ckpt.resolve().parent != WEIGHTS_DIR.resolve():
+        raise ConfigError(str(ckpt), "--record", f"only a shipped checkpoint (in {WEIGHTS_DIR}) has a recorded "
+                                                 "threshold; pass prediction_min_confidence in a trial config instead")
     torch_threads(args.threads)
     model = occrwkv.load_checkpoint(ckpt).to(args.device)
     ds = SSCDataset(args.data, args.split, getattr(model, "cfg", None) or model.config, max_frames=args.max_frames)
@@ -152,7 +162,7 @@ def _choose_threshold(args) -> int:
         args.json.write_text(json.dumps({"model": args.model, "checkpoint": str(ckpt), "split": args.split,
                                          "data": str(args.data), "frames": len(ds), "chosen": best,
                                          "rows": rows}, indent=2) + "\n")
-    if ckpt.resolve().parent == WEIGHTS_DIR.resolve():
+    if args.record:
         record_fusion_threshold(ckpt.name, best, f"{args.split} split of {args.data} ({len(ds)} frames)")
         print(f"recorded p_obstacle_min {best['threshold']:g} for {ckpt.name} in {FUSION_FILE}")
     return 0
