@@ -2,9 +2,9 @@ occrwkv_nav.pt:
   chosen_on: val split of data/synth2 (168 frames)
   criterion: the lowest threshold at which the obstacle voxels added to the scan reach
     precision 0.5 (occrwkv.fusion)
-  p_obstacle_min: 0.55
-  precision: 0.5325
-  recall: 0.0567
+  p_obstacle_min: 0.85
+  precision: 0.5129
+  recall: 0.0368
 sconet_nav.pt:
   chosen_on: val split of data/synth2 (168 frames)
   criterion: the lowest threshold at which the obstacle voxels added to the scan reach
