@@ -49,7 +49,7 @@ def main(argv=None) -> int:
 
     from occrwkv.config import resolve_config
     from occrwkv.data.dataset import SSCDataset
-    from occrwkv.fusion import RINGS, _ring_of, ring_label
+    from occrwkv.fusion import RINGS, ring_of, ring_label
     from occnav.mapping import GROUND_CLASSES
 
     if not (args.data / "splits.yaml").is_file():
@@ -72,7 +72,7 @@ def main(argv=None) -> int:
         hidden = ~occ & (gt != 255)
         hidden[:, :, 0] = False
         truth = hidden & (gt > 0) & ~np.isin(gt, free)
-        ring = _ring_of(occ)
+        ring = ring_of(occ)
         obj, n_obj = components(((gt > 0) & ~np.isin(gt, free) & (gt != 255))[:, :, 1:].any(axis=2),
                                 structure=np.ones((3, 3), bool))
         seen_ids = np.unique(obj[occ[:, :, 1:].any(axis=2) & (obj > 0)])

@@ -58,7 +58,7 @@ from occnav.configio import check_types, load_dataclass
 from occnav.errors import ConfigError
 from occnav.grid import NAV_GRID, GridSpec, pose_matrix, transform_points
 from occnav.rays import ray_box, rotate_rows
-from occrwkv.data.labels import CLASS_ID, DRIVABLE_CLASSES
+from occrwkv.data.labels import DRIVABLE_CLASSES
 from planners.api import FREE, OCCUPIED, UNKNOWN
 
 GROUND_CLASSES = DRIVABLE_CLASSES   # predictions of these never become obstacles

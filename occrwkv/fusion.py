@@ -40,7 +40,7 @@ def obstacle_classes(num_classes: int, free_classes) -> np.ndarray:
     return np.array([c for c in range(1, num_classes) if c not in free], dtype=np.int64)
 
 
-def _ring_of(occupancy: np.ndarray) -> np.ndarray:
+def ring_of(occupancy: np.ndarray) -> np.ndarray:
     """int [X, Y]: the ring index of each column (distance to the nearest observed obstacle
     column; columns with obstacles above the ground layer count as observed obstacles)."""
     from scipy.ndimage import distance_transform_edt
@@ -72,7 +72,7 @@ def threshold_table(model, dataset, free_classes, thresholds=THRESHOLDS, progres
         hidden[:, :, 0] = False                   # the ground layer: the map drops predictions there
         truth = (gt > 0) & ~np.isin(gt, free) & hidden
         p_obs = obstacle_probability(probs, free)
-        ring = np.broadcast_to(_ring_of(item["occupancy"])[:, :, None], gt.shape)
+        ring = np.broadcast_to(ring_of(item["occupancy"])[:, :, None], gt.shape)
         for r in range(n_rings):
             sel = hidden if r == n_rings - 1 else hidden & (ring == r)
             t_sel, p_sel = truth[sel], p_obs[sel]

@@ -83,7 +83,9 @@ def test_sconet_fused_eval_head_equals_the_layer_by_layer_head(monkeypatch):
         if isinstance(m, torch.nn.modules.batchnorm._BatchNorm):
             m.running_mean.uniform_(-0.5, 0.5)
             m.running_var.uniform_(0.5, 2.0)
-    head = model.head if hasattr(model, "head") else next(m for m in model.modules() if isinstance(m, sconet.SegmentationHead))
+    if not sconet._FUSED_CONV:
+        pytest.skip("this torch has no fused oneDNN convolution ops")
+    head = next(m for m in model.modules() if isinstance(m, sconet.SegmentationHead))
     z, h, w = 8, 16, 16
     x2d = torch.randn(1, z, h, w)
     with torch.no_grad():

@@ -134,3 +134,16 @@ def test_unique_voxels_matches_torch_unique():
     assert torch.equal(u, u2) and torch.equal(inv, inv2) and torch.equal(u[inv], coords)
     with pytest.raises(ValueError):
         unique_voxels(torch.tensor([[0, -1, 0, 0]]))
+
+
+def test_no_grad_chunked_im2col_equals_the_whole_matrix(monkeypatch):
+    import occrwkv.ops.sparse as sparse
+
+    st = random_sparse(seed=7, shape=(8, 7, 6), C=3, density=0.4, dtype=torch.float32)
+    torch.manual_seed(0)
+    conv = SubMConv3d(3, 4, 3, mode="im2col")
+    whole = conv(st.replace_feature(st.features.clone().requires_grad_())).features.detach()
+    monkeypatch.setattr(sparse, "CHUNK_BYTES", 1)   # the 64-row minimum: several chunks
+    with torch.no_grad():
+        chunked = conv(st).features
+    assert st.num_active > 64 and torch.equal(chunked, whole)
