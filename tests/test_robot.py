@@ -178,22 +178,3 @@ def test_a_path_behind_the_robot_is_followed_by_turning_in_place_first():
     assert abs(abs(yaws[-1]) - math.pi) < 0.05          # it did turn around
     assert np.max(np.abs(ys)) < 0.1                      # old controller: ~0.2 m
     assert abs(c.state.position[0] + 4.0) < 0.1
-
-
-def test_deviation_is_the_distance_to_the_path_covered_so_far_not_the_lag():
-    c = Controller(RobotConfig(), 0.05)
-    c.reset(position=(0.0, 0.0, 0.0))
-    path = SimpleNamespace(waypoints=np.array([[0.0, 0, 0], [2.0, 0, 0], [2.0, 2.0, 0]]),
-                           times_s=np.array([0.0, 2.0, 4.0]), modes=["drive", "drive"])
-    c.set_path(path)
-    c.state.time_s = 3.0                      # the reference is at (2, 1): the robot lags 3 m behind
-    assert np.allclose(c.reference(), [2.0, 1.0, 0.0])
-    assert c.deviation_m() == pytest.approx(0.0)
-    c.state.position = np.array([1.0, 0.5, 0.0])          # beside the first leg
-    assert c.deviation_m() == pytest.approx(0.5)
-    c.state.position = np.array([2.0, 1.8, 0.0])          # ahead of the reference, on the path:
-    assert c.deviation_m() == pytest.approx(0.8)          # the part not yet due does not count
-    c.state.time_s = 10.0                                 # after the end: the whole path
-    assert np.allclose(c.reference(), [2.0, 2.0, 0.0]) and c.deviation_m() == pytest.approx(0.0, abs=1e-12)
-    c.set_path(SimpleNamespace(waypoints=np.zeros((0, 3)), times_s=np.zeros(0), modes=[]))
-    assert c.reference() is None and c.deviation_m() == 0.0

@@ -145,37 +145,3 @@ def test_a_turning_replan_starts_from_the_braking_point():
     assert out.times_s[1] == pytest.approx(1.0) and len(out.modes) == len(out.waypoints) - 1
     ahead = plan(request((0, 0, 0), "drive", goal=(3.0, 0.0, 0.0)), grid=g)  # straight on: unchanged
     assert _brake_first(ahead, request, g, state, "drive", rc, 30.0) is ahead
-
-
-def test_a_robot_off_its_path_replans_only_when_the_line_back_is_blocked():
-    from types import SimpleNamespace
-
-    from occnav.robot import Controller, load_robot_config
-    from occnav.trial.replanning import Replanner
-    from planners import PlanRequest, PlanResult
-    from planners.grid import InflatedGrid
-
-    rc = load_robot_config(None)
-    grid = np.zeros((40, 40, 16), np.int8)
-    grid[25:27, :, :] = 1                                  # a wall at x = 1.0 .. 1.4 m
-    req = PlanRequest(grid=grid, origin=(-4.0, -4.0, -0.1), voxel_m=0.2, start=(0, 0, 0), goal=(0, -2, 0),
-                      costs=rc.planner_costs(), limits=rc.planner_limits(), start_mode="drive", seed=0,
-                      robot_radius_m=0.4)
-    path = PlanResult(success=True, waypoints=np.array([[0.0, 0, 0], [0.0, -2.0, 0]]),
-                      times_s=np.array([0.0, 2.0]), modes=["drive"])
-
-    def off_path(position, cfg=TrialConfig()):
-        rp = Replanner(cfg, rc, None, (0, -2, 0), 0)
-        rp.completed.inflated, rp.path = InflatedGrid.from_request(req), path
-        ctl = Controller(rc, 0.05)
-        ctl.set_path(path)
-        ctl.state.time_s, ctl.state.position = 1.0, np.asarray(position, dtype=float)  # reference (0, -1)
-        robot = SimpleNamespace(controller=ctl, state=ctl.state)
-        return rp._off_path(1.0, robot), rp.off_path_replans
-
-    assert off_path((2.0, -1.0, 0.0)) == (True, 1)          # beyond the wall: the line back crosses it
-    assert off_path((0.5, -1.0, 0.0)) == (False, 0)         # off the path, the line back is free
-    assert off_path((0.1, -1.0, 0.0)) == (False, 0)         # within off_path_check_m
-    assert off_path((2.0, -1.0, 0.0), TrialConfig(off_path_check_m=None)) == (False, 0)
-    with pytest.raises(ConfigError, match="off_path_check_m"):
-        TrialConfig(off_path_check_m=0.0)

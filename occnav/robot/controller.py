@@ -125,43 +125,6 @@ class Controller:
     def path_done(self) -> bool:
         return self._path is None or self.state.time_s >= self._path[1][-1] - 1e-9
 
-    def reference(self) -> np.ndarray | None:
-        """The path's point at the current time (its end once the path's time is over): what
-        the feedback steers toward, in a straight line; None without a path."""
-        if self._path is None or len(self._path[0]) == 0:
-            return None
-        wp, ts, _ = self._path
-        return self._reference(wp, ts, self.state.time_s)[0]
-
-    def deviation_m(self) -> float:
-        """Distance from the robot to its path as far as the point of the moment (the part it
-        should have covered): ~0 while it tracks, lags behind on the path or escapes along a
-        planned escape move; large after an overshoot it could not brake for. 0 without a path."""
-        if self._path is None or len(self._path[0]) == 0:
-            return 0.0
-        wp, ts, _ = self._path
-        ref, _, i = self._reference(wp, ts, self.state.time_s)
-        pts = np.vstack([wp[: len(wp) if i is None else i + 1], ref[None, :]])
-        a, ab = pts[:-1], pts[1:] - pts[:-1]
-        ap = self.state.position[None, :] - a
-        # component-wise sums, not numpy reductions or norms (see the scalar-maths note below)
-        dot = ap[:, 0] * ab[:, 0] + ap[:, 1] * ab[:, 1] + ap[:, 2] * ab[:, 2]
-        den = ab[:, 0] * ab[:, 0] + ab[:, 1] * ab[:, 1] + ab[:, 2] * ab[:, 2]
-        u = np.clip(np.divide(dot, den, out=np.zeros_like(dot), where=den > 0), 0.0, 1.0)
-        d = ap - u[:, None] * ab
-        return float(np.sqrt(np.min(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])))
-
-    @staticmethod
-    def _reference(wp, ts, t):
-        """(position, velocity, segment index or None after the end) of the path at time t."""
-        if t >= ts[-1] - 1e-9:
-            return wp[-1], np.zeros(3), None
-        i = int(np.clip(np.searchsorted(ts, t, side="right") - 1, 0, len(ts) - 2))
-        span = ts[i + 1] - ts[i]
-        u = 0.0 if span <= 0 else (t - ts[i]) / span
-        vel = np.zeros(3) if span <= 0 else (wp[i + 1] - wp[i]) / span
-        return wp[i] + u * (wp[i + 1] - wp[i]), vel, i
-
     # ------------------------------------------------------------------ stepping
     def step(self) -> RobotState:
         """One step tracking the path (or holding position without one)."""
@@ -170,14 +133,19 @@ class Controller:
             return self._hold()
         wp, ts, modes = self._path
         t = s.time_s
-        ref_pos, ref_vel, i = self._reference(wp, ts, t)
-        if i is None:
+        if t >= ts[-1] - 1e-9:
+            ref_pos, ref_vel = wp[-1], np.zeros(3)
             mode = modes[-1] if modes else s.mode
             if mode in ("takeoff",):
                 mode = "fly"
             if mode == "land":
                 mode = "drive" if s.position[2] <= 1e-3 else "land"
         else:
+            i = int(np.clip(np.searchsorted(ts, t, side="right") - 1, 0, len(ts) - 2))
+            span = ts[i + 1] - ts[i]
+            u = 0.0 if span <= 0 else (t - ts[i]) / span
+            ref_pos = wp[i] + u * (wp[i + 1] - wp[i])
+            ref_vel = np.zeros(3) if span <= 0 else (wp[i + 1] - wp[i]) / span
             mode = modes[i]
         self._switch_mode(mode)
         err = ref_pos - s.position

@@ -49,10 +49,6 @@ class TrialConfig:
     # prepended): a moving robot cannot follow a path from rest at its current position, and
     # its overshoot would cross space the planner never checked
     brake_turn_deg: float = 30.0
-    # replan from where the robot is when it is farther than this from the path it should have
-    # covered and the straight line to its reference point is blocked (occnav/trial/replanning.py);
-    # null: never
-    off_path_check_m: float | None = 0.15
     escape_radius_m: float = 1.0         # start inside the inflated map: plan from the nearest valid point
     # >= robot radius + planning margin + one voxel (the inflation reach) + half a voxel diagonal:
     # a cleared disc smaller than that still lets an inflated prediction cover the goal cell
@@ -87,8 +83,6 @@ class TrialConfig:
             v = getattr(self, name)
             if v is not None and v < 1:
                 raise ConfigError(None, f"trial.{name}", f"must be >= 1 or null (the default), got {v}")
-        if self.off_path_check_m is not None and not self.off_path_check_m > 0:
-            raise ConfigError(None, "trial.off_path_check_m", f"must be > 0 or null (never), got {self.off_path_check_m}")
         if self.lidar_range_m is not None and not self.lidar_range_m > 0:
             raise ConfigError(None, "trial.lidar_range_m", f"must be > 0 or null (the preset's), got {self.lidar_range_m}")
         c = self.prediction_min_confidence

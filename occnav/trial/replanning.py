@@ -9,11 +9,6 @@
   call; switching every second makes the robot dither).
 - From where: a new path that turns away from the robot's motion starts at its braking point;
   a start inside the inflated margin plans from the nearest valid point (escape).
-- Off the path: the controller steers toward the path's point of the moment in a straight line.
-  When the robot is more than `off_path_check_m` from the path it should have covered so far
-  (it overshot a reversal it could not brake for) and that line is not valid on the map, it replans
-  from where it is: the line was never checked, and following it is how a robot that had
-  braked into a margin reached a real obstacle (wall-pillars:501).
 - Fallback: when the completed map has no path but the observed map (no predictions) has one,
   the robot follows that path, validated against the observed map only, so that new predictions
   do not invalidate it each cycle; the completed map is tried again every `fallback_retry_s`.
@@ -65,8 +60,6 @@ class Replanner:
         self.pending = None             # latency mode: (apply_at_s, PlanResult)
         self.failures = 0               # consecutive
         self.replans = self.plan_failures = self.fallback_plans = self.deadline_hits = 0
-        self.off_path_replans = 0
-        self.next_off_path_s = 0.0
         self.latencies_s: list[float] = []
         self.inflate_wall_s = 0.0        # planner-map rebuilds (profiles only)
 
@@ -108,13 +101,12 @@ class Replanner:
             self.inflate_wall_s += time.perf_counter() - t0
         periodic = t >= self.next_plan_s - EPS_S
         need = periodic or (self.path is not None and robot.controller.path_done)
-        invalid = self.pending is None and self._off_path(t, robot)
-        need = need or invalid
+        invalid = False
         if self.path is not None and fresh and self.pending is None and not robot.controller.path_done:
-            if not path_is_valid(self.path, self._basis().inflated, t - self.path_t0):
-                invalid = need = True
-                if self.log is not None:
-                    self._log_invalid(t)
+            invalid = not path_is_valid(self.path, self._basis().inflated, t - self.path_t0)
+            need = need or invalid
+            if invalid and self.log is not None:
+                self._log_invalid(t)
         if not need or self.pending is not None:
             return None
         return self._replan(t, robot, s, mode, periodic, invalid)
@@ -157,23 +149,6 @@ class Replanner:
         if self.failures >= self.cfg.max_planning_failures:
             return res.message
         return None
-
-    def _off_path(self, t: float, robot) -> bool:
-        """Is the robot off its path, with the straight line to its reference blocked on the map?"""
-        limit = self.cfg.off_path_check_m
-        if limit is None or self.path is None or t < self.next_off_path_s - EPS_S:
-            return False
-        ref = robot.controller.reference()
-        pos = robot.state.position
-        grid = self._basis().inflated
-        if (ref is None or grid is None or robot.controller.deviation_m() <= limit
-                or grid.segment_valid(pos, ref)):
-            return False
-        self.off_path_replans += 1
-        self.next_off_path_s = t + self.cfg.retry_s  # once per retry while it brakes through the margin
-        if self.log is not None:
-            self.log(f"  off path at t={t:.2f}: {np.round(pos, 2).tolist()} -> reference {np.round(ref, 2).tolist()}")
-        return True
 
     def _plan_on(self, pm: _PlannerMap, s, mode: str) -> PlanResult:
         res = _plan_with_escape(lambda pos, m: self.request(pos, m, pm.with_predictions), pm.inflated,
