@@ -69,9 +69,12 @@ def test_trial_cli_writes_metrics_trajectory_and_plot(worlds, tmp_path, capsys):
     cfg.write_text("lidar_h_res: 120\nlidar_rate_hz: 5\ntime_limit_s: 30\nplanner_iterations: 200\n")
     out = tmp_path / "out"
     rc = main(["trial", "--world", str(worlds / "empty.yaml"), "--perception", "none", "--seed", "1",
-               "--out", str(out), "--config", str(cfg)])
+               "--out", str(out), "--config", str(cfg), "--plan-log"])
     assert rc == 0
+    log = (out / "plan_log.txt").read_text().splitlines()
+    assert log and log[0].startswith("t=0.00 ") and "ok=True" in log[0]
     m = json.loads((out / "metrics.json").read_text())
+    assert len([line for line in log if line.startswith("t=")]) >= m["replans"]
     assert m["success"] and "trajectory" not in m
     traj = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
     assert traj["t_s"][-1] == pytest.approx(m["movement_time_s"])

@@ -21,6 +21,9 @@ def register(subparsers) -> None:
                    help="also write replay.gif: the top view over time (observed and predicted voxels, the "
                         "current plan, driven and flown segments)")
     p.add_argument("--animate-every", type=float, default=0.5, metavar="S", help="sim seconds per replay frame")
+    p.add_argument("--plan-log", action="store_true",
+                   help="write OUT/plan_log.txt: one line per planning decision (where, why, the new path's"
+                        " first waypoints, kept or replaced), and each path the new map invalidated")
     p.set_defaults(func=run)
 
 
@@ -38,12 +41,19 @@ def run(args) -> int:
         from occnav.errors import ConfigError
 
         raise ConfigError(None, "--animate-every", f"must be > 0, got {args.animate_every}")
-    result = simulate(args.world, args.perception, args.seed, config, checkpoint=args.checkpoint,
-                      record_s=args.animate_every if args.animate else None, device=device)
+    from contextlib import nullcontext
+    from pathlib import Path
+
+    # written as the trial goes (line-buffered), so that a trial that dies keeps its log
+    if args.plan_log:
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+    with (open(Path(args.out) / "plan_log.txt", "w", buffering=1, encoding="utf-8") if args.plan_log
+          else nullcontext()) as plan_log:
+        result = simulate(args.world, args.perception, args.seed, config, checkpoint=args.checkpoint,
+                          log=(lambda line: plan_log.write(line + "\n")) if plan_log else None,
+                          record_s=args.animate_every if args.animate else None, device=device)
     write_trial_outputs(result, args.out)
     if args.animate:
-        from pathlib import Path
-
         from occnav.report import animate_trial
 
         animate_trial(result, Path(args.out) / "replay.gif")
