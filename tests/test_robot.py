@@ -213,3 +213,23 @@ def test_reversing_slowly_onto_a_point_behind_is_not_braked():
         v_min = min(v_min, s.velocity[0])
     assert v_min < -0.25                                # faster than the brake-straight speed
     assert abs(s.yaw) < 1e-9 and abs(s.position[0] + 0.6) < 0.02    # backed up, never turned
+
+
+def test_a_corner_at_speed_is_turned_while_slowing_not_overshot():
+    # wall-pillars:101 regression: braking straight for every command > 45 deg off the heading
+    # carried the robot ~1 m past a 65 deg corner into a pole
+    c = Controller(load_robot_config(), dt_s=0.05)
+    c.reset(position=(0.0, 0.0, 0.0), yaw=0.0)
+    c.set_path(path([[0, 0, 0], [10.0, 0, 0]], [0.0, 10.0], ["drive"]))
+    for _ in range(40):
+        c.step()
+    p0 = c.state.position.copy()
+    d = np.array([math.cos(math.radians(65)), math.sin(math.radians(65)), 0.0])
+    c.set_path(path([p0, p0 + 4.0 * d], [0.0, 4.0], ["drive"]))
+    s = c.step()
+    assert s.yaw > 0.05                                  # turning from the first step
+    off = []
+    for _ in range(60):
+        q = c.step().position - p0
+        off.append(abs(d[0] * q[1] - d[1] * q[0]))
+    assert max(off) < 0.35                               # braking straight first: 0.44 m

@@ -10,7 +10,7 @@ Motion per mode (world frame, positions are the bottom centre of the body):
   `drive_yaw_rate_rps`; the forward speed follows |v_cmd| times an alignment factor that is 1
   on heading and 0 from 45 degrees of heading error on (turn in place first; no sideways
   motion) within `drive_speed_mps` and `drive_accel_mps2`. Moving faster than 0.2 m/s with the
-  command more than 45 degrees off the heading, it brakes straight and turns only once slow.
+  command behind the direction of motion (a reversal), it brakes straight and turns once slow.
 - takeoff / fly / land: holonomic in 3D; horizontal speed within `fly_speed_mps`, vertical
   within `climb_rate_mps`, the change of the velocity vector within `fly_accel_mps2`; the
   heading turns toward the horizontal velocity within `fly_yaw_rate_rps`.
@@ -40,6 +40,7 @@ REVERSE_BELOW_MPS = 0.3
 # pillar hit while turning back after a braking stop)
 DRIVE_ALIGN_RAD = np.deg2rad(45.0)
 BRAKE_STRAIGHT_ABOVE_MPS = 0.2
+BRAKE_STRAIGHT_RAD = np.deg2rad(90.0)
 POSITION_TOL_M = 0.005
 
 
@@ -247,10 +248,11 @@ class Controller:
         cur = float(s.velocity[0] * math.cos(s.yaw) + s.velocity[1] * math.sin(s.yaw))  # signed forward speed
         if speed_cmd > 1e-3 and abs(cur) > BRAKE_STRAIGHT_ABOVE_MPS:
             target = math.atan2(v_cmd[1], v_cmd[0])
-            if math.cos(target - yaw) * math.copysign(1.0, cur) < math.cos(DRIVE_ALIGN_RAD):
-                # a command far off the direction of motion (a path that reverses): brake along
-                # the heading and turn once slow; turning while braking swept an arc off the path
-                # (urban:501, into a car's corner)
+            if math.cos(target - yaw) * math.copysign(1.0, cur) < math.cos(BRAKE_STRAIGHT_RAD):
+                # a command behind the direction of motion (a path that reverses): brake along the
+                # heading and turn once slow; turning while braking swept an arc off the path
+                # (urban:501, into a car's corner). Not for corners under 90 degrees: braking
+                # straight there overshot the corner into a pole (wall-pillars:101 with 45)
                 speed = cur - math.copysign(min(abs(cur), cfg.drive_accel_mps2 * dt), cur)
                 return speed * np.array([math.cos(yaw), math.sin(yaw), 0.0]), yaw
         if speed_cmd > 1e-3:
