@@ -9,8 +9,7 @@ Motion per mode (world frame, positions are the bottom centre of the body):
 - drive: unicycle. z is pinned to 0; the heading turns toward the commanded velocity within
   `drive_yaw_rate_rps`; the forward speed follows |v_cmd| times an alignment factor that is 1
   on heading and 0 from 45 degrees of heading error on (turn in place first; no sideways
-  motion) within `drive_speed_mps` and `drive_accel_mps2`. Moving faster than 0.2 m/s with the
-  command behind the direction of motion (a reversal), it brakes straight and turns once slow.
+  motion) within `drive_speed_mps` and `drive_accel_mps2`.
 - takeoff / fly / land: holonomic in 3D; horizontal speed within `fly_speed_mps`, vertical
   within `climb_rate_mps`, the change of the velocity vector within `fly_accel_mps2`; the
   heading turns toward the horizontal velocity within `fly_yaw_rate_rps`.
@@ -39,8 +38,6 @@ REVERSE_BELOW_MPS = 0.3
 # of error and swept sideways through space the planner never checked (wall-pillars:101: a
 # pillar hit while turning back after a braking stop)
 DRIVE_ALIGN_RAD = np.deg2rad(45.0)
-BRAKE_STRAIGHT_ABOVE_MPS = 0.2
-BRAKE_STRAIGHT_RAD = np.deg2rad(90.0)
 POSITION_TOL_M = 0.005
 
 
@@ -245,16 +242,6 @@ class Controller:
         cfg, s, dt = self.config, self.state, self.dt_s
         speed_cmd = math.hypot(v_cmd[0], v_cmd[1])
         yaw = s.yaw
-        cur = float(s.velocity[0] * math.cos(s.yaw) + s.velocity[1] * math.sin(s.yaw))  # signed forward speed
-        if speed_cmd > 1e-3 and abs(cur) > BRAKE_STRAIGHT_ABOVE_MPS:
-            target = math.atan2(v_cmd[1], v_cmd[0])
-            if math.cos(target - yaw) * math.copysign(1.0, cur) < math.cos(BRAKE_STRAIGHT_RAD):
-                # a command behind the direction of motion (a path that reverses): brake along the
-                # heading and turn once slow; turning while braking swept an arc off the path
-                # (urban:501, into a car's corner). Not for corners under 90 degrees: braking
-                # straight there overshot the corner into a pole (wall-pillars:101 with 45)
-                speed = cur - math.copysign(min(abs(cur), cfg.drive_accel_mps2 * dt), cur)
-                return speed * np.array([math.cos(yaw), math.sin(yaw), 0.0]), yaw
         if speed_cmd > 1e-3:
             target = math.atan2(v_cmd[1], v_cmd[0])
             # small corrections behind the robot (an overshoot at the goal) are driven in
@@ -267,6 +254,7 @@ class Controller:
             cos_a = math.cos(DRIVE_ALIGN_RAD)
             speed_cmd *= sign * max((math.cos(_wrap(target - yaw)) - cos_a) / (1.0 - cos_a), 0.0)
         speed_cmd = float(np.clip(speed_cmd, -cfg.drive_speed_mps, cfg.drive_speed_mps))
+        cur = float(s.velocity[0] * math.cos(s.yaw) + s.velocity[1] * math.sin(s.yaw))  # signed forward speed
         speed = cur + float(np.clip(speed_cmd - cur, -cfg.drive_accel_mps2 * dt, cfg.drive_accel_mps2 * dt))
         return speed * np.array([math.cos(yaw), math.sin(yaw), 0.0]), yaw
 
