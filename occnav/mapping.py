@@ -292,6 +292,24 @@ class VoxelMap:
         near = (xs[:, None] - xy[0]) ** 2 + (ys[None, :] - xy[1]) ** 2 < radius_m ** 2
         self.predicted[lo[0]:hi[0], lo[1]:hi[1], :] &= ~near[:, :, None]
 
+    def obstacles_near(self, xyz, radius_m: float, height_m: float) -> tuple[int, int]:
+        """(observed, predicted) obstacle voxels whose centres lie within `radius_m` horizontally
+        of `xyz` and whose layers overlap [z, z + `height_m`): what blocks a body standing there
+        (the planning log says which of the two invalidated a path)."""
+        g, v = self.grid, self.config.voxel_m
+        p = np.asarray(xyz, dtype=np.float64)[:3]
+        lo = np.maximum(np.floor((p - [radius_m, radius_m, 0.0] - g.origin) / v).astype(int), 0)
+        hi = np.minimum(np.ceil((p + [radius_m, radius_m, height_m] - g.origin) / v).astype(int), self.dims)
+        if np.any(hi <= lo):
+            return 0, 0
+        xs = g.origin[0] + (np.arange(lo[0], hi[0]) + 0.5) * v
+        ys = g.origin[1] + (np.arange(lo[1], hi[1]) + 0.5) * v
+        zs = g.origin[2] + (np.arange(lo[2], hi[2]) + 0.5) * v
+        near = ((xs[:, None] - p[0]) ** 2 + (ys[None, :] - p[1]) ** 2 < radius_m ** 2)[:, :, None] \
+            & ((zs + 0.5 * v > p[2] + 1e-9) & (zs - 0.5 * v < p[2] + height_m - 1e-9))[None, None, :]
+        box = tuple(slice(a, b) for a, b in zip(lo, hi))
+        return int((self.occupied[box] & near).sum()), int((self.predicted_obstacles()[box] & near).sum())
+
     # ---- outputs --------------------------------------------------------------------
     def predicted_obstacles(self) -> np.ndarray:
         """bool [X,Y,Z]: the predicted voxels the planner's map takes as obstacles."""

@@ -161,3 +161,19 @@ def test_voxels_with_returns_survive_grazing_misses_unless_disabled():
         assert m.kept[ix(0.05), 50, 3] == (expected == OCCUPIED)
     with pytest.raises(ConfigError):
         MapConfig(keep_after_hits=-1)
+
+
+def test_obstacles_near_counts_observed_and_predicted_voxels_apart():
+    m = VoxelMap((0.0, 0.0, 4.0, 4.0), MapConfig())
+    idx = lambda p: tuple(m.grid.index(np.array([p]))[0][0])
+    m.log_odds[idx((1.1, 1.1, 0.0))] = 1.0            # observed obstacle 0.14 m from the query
+    m.predicted[idx((1.5, 1.1, 0.15))] = True         # predicted one 0.41 m away
+    m.predicted[idx((1.1, 1.5, 0.35))] = True         # in the layer above the 0.3 m body
+    m.predicted[idx((1.1, 1.1, 1.5))] = True          # above the body: not counted
+    m.log_odds[idx((3.1, 3.1, 0.1))] = 1.0            # far away
+    assert m.obstacles_near((1.0, 1.0, 0.0), 0.6, 0.3) == (1, 1)
+    assert m.obstacles_near((1.0, 1.0, 0.0), 0.3, 0.3) == (1, 0)
+    assert m.obstacles_near((1.0, 1.0, 1.3), 0.3, 0.3) == (0, 1)
+    assert m.obstacles_near((1.0, 1.0, 0.2), 0.6, 0.3) == (0, 2)   # body from 0.2 to 0.5 m
+    m.observed[idx((1.5, 1.1, 0.15))] = True          # observed wins over the prediction
+    assert m.obstacles_near((1.0, 1.0, 0.0), 0.6, 0.3) == (1, 0)

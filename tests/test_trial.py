@@ -1,5 +1,6 @@
 """Navigation trials on tiny worlds with a coarse LiDAR: success, determinism, outputs."""
 import json
+import re
 
 import numpy as np
 import pytest
@@ -55,6 +56,15 @@ def test_none_trial_on_an_empty_world_drives_straight(worlds):
     assert row["min_clearance_m"] is None                      # nothing to clear
     assert row["path_length_m"] == pytest.approx(5.5, abs=0.3)   # 6 m less the 0.5 m tolerance
     assert row["movement_time_s"] >= 5.5                       # drive speed 1 m/s
+
+
+def test_the_planning_log_says_what_invalidated_a_path(worlds):
+    lines = []
+    row = simulate(str(worlds / "pillar.yaml"), "none", 0, TINY, log=lines.append).row
+    found = [re.search(r"first blocked at \[.*\] by (\d+) observed, (\d+) predicted voxels", line)
+             for line in lines if "invalid at" in line]
+    assert row["success"] and found and all(found)
+    assert all(int(m[1]) > 0 and int(m[2]) == 0 for m in found)   # `none` predicts nothing
 
 
 def test_same_inputs_give_identical_metrics(worlds):

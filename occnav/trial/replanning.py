@@ -185,10 +185,26 @@ class Replanner:
 
     # ---- logging (debugging only) -----------------------------------------------------
     def _log_invalid(self, t: float) -> None:
-        bad = first_invalid_segment(self.path, self._basis().inflated, t - self.path_t0)
+        inflated = self._basis().inflated
+        bad = first_invalid_segment(self.path, inflated, t - self.path_t0)
         if bad is not None:
             k, a, b = bad
-            self.log(f"  invalid at t={t:.2f}: segment {k}: {np.round(a, 2).tolist()} -> {np.round(b, 2).tolist()}")
+            pts = inflated.segment_points(a, b)
+            q = pts[np.argmax(~inflated.is_valid(pts))]
+            # what InflatedGrid tests there: blocked voxel centres within the inflation's reach
+            # (body + margin + a voxel) of q's cell centre, over the body's layers (on the ground
+            # [ground, ground + height); in the air q's layer and the ceil(height / voxel) above)
+            v, o = inflated.voxel_m, inflated.origin
+            c = o + (np.floor((q - o) / v) + 0.5) * v
+            reach = self.robot_cfg.radius_m + self.cfg.planning_margin_m + v
+            if inflated.on_ground(q[2]):
+                z, h = inflated.ground_z, self.robot_cfg.height_m
+            else:
+                z, h = c[2] - 0.5 * v, (math.ceil(self.robot_cfg.height_m / v - 1e-9) + 1) * v
+            n_obs, n_pred = self.map.obstacles_near((c[0], c[1], z), reach, h)
+            what = f"{n_obs} observed, {n_pred} predicted voxels" if n_obs + n_pred else "the map's fenced edge"
+            self.log(f"  invalid at t={t:.2f}: segment {k}: {np.round(a, 2).tolist()} -> {np.round(b, 2).tolist()} "
+                     f"first blocked at {np.round(q, 2).tolist()} by {what}")
 
     def _log_plan(self, t, s, periodic, invalid, res, on_fallback) -> None:
         wp = np.round(np.asarray(res.waypoints)[:4], 2).tolist() if res.success else []
