@@ -268,10 +268,7 @@ def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None
     weights, so that their keys, and `--resume` over older rows, stay as they were. `device`:
     where the module runs (GPU floats may differ from the CPU's); "cpu" adds nothing to the
     key, for the same reason."""
-    trial = config.to_dict()
-    if not trial["close_passages"]:   # added later, off by default: older rows keep their keys
-        del trial["close_passages"]
-    blob = {"trial": trial, "checkpoint": checkpoint}
+    blob = {"trial": config.to_dict(), "checkpoint": checkpoint}
     if module is not None:
         blob["module"] = module
     if device != "cpu":

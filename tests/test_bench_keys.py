@@ -24,14 +24,3 @@ def test_a_retrained_checkpoint_changes_the_key(tmp_path):
     assert config_hash(cfg, str(a), fa) != config_hash(cfg, str(a), fb)
     # the shipped checkpoint carries its recorded fusion threshold into the key
     assert module_fingerprint("occrwkv", None)["threshold"] is not None
-
-
-def test_an_option_added_later_keeps_old_keys_while_off():
-    import hashlib, json
-    from dataclasses import replace
-    cfg = TrialConfig()
-    old = cfg.to_dict()
-    del old["close_passages"]
-    blob = {"trial": old, "checkpoint": None}
-    assert config_hash(cfg, None) == hashlib.sha1(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:12]
-    assert config_hash(replace(cfg, close_passages=True), None) != config_hash(cfg, None)

@@ -1,5 +1,4 @@
 """Navigation trials on tiny worlds with a coarse LiDAR: success, determinism, outputs."""
-import dataclasses
 import json
 import re
 
@@ -66,14 +65,6 @@ def test_the_planning_log_says_what_invalidated_a_path(worlds):
              for line in lines if "invalid at" in line]
     assert row["success"] and found and all(found)
     assert all(int(m[1]) > 0 and int(m[2]) == 0 for m in found)   # `none` predicts nothing
-
-
-def test_closed_passages_stay_closed_when_asked(worlds):
-    lines = []
-    cfg = dataclasses.replace(TINY, close_passages=True)
-    r = simulate(str(worlds / "pillar.yaml"), "none", 0, cfg, log=lines.append)
-    assert r.row["success"]
-    assert any("by a closed passage" in line for line in lines)   # a later path met a remembered spot
 
 
 def test_same_inputs_give_identical_metrics(worlds):

@@ -49,11 +49,6 @@ class TrialConfig:
     # prepended): a moving robot cannot follow a path from rest at its current position, and
     # its overshoot would cross space the planner never checked
     brake_turn_deg: float = 30.0
-    # remember where observed voxels cut a path on the ground, and keep a body-sized obstacle
-    # there for the rest of the trial, so that a marginal gap that closes voxel by voxel as the
-    # robot comes near is not retried along another line (forest:1300006: OccRWKV shuttled for
-    # 70 s). Off by default: measured on the validation worlds only (README)
-    close_passages: bool = False
     escape_radius_m: float = 1.0         # start inside the inflated map: plan from the nearest valid point
     # >= robot radius + planning margin + one voxel (the inflation reach) + half a voxel diagonal:
     # a cleared disc smaller than that still lets an inflated prediction cover the goal cell

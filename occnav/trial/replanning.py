@@ -25,7 +25,6 @@ from occnav.robot import AIRBORNE
 from occnav.trial.sensing import EPS_S
 from planners import (InflatedGrid, PlanRequest, PlanResult, blocked_mask, fence, first_invalid_segment,
                       path_is_valid, plan, remaining_energy)
-from planners.api import OCCUPIED
 
 
 class _PlannerMap:
@@ -63,14 +62,12 @@ class Replanner:
         self.replans = self.plan_failures = self.fallback_plans = self.deadline_hits = 0
         self.latencies_s: list[float] = []
         self.inflate_wall_s = 0.0        # planner-map rebuilds (profiles only)
-        self.closed: list[tuple[float, float]] = []   # ground points where observed voxels cut a path
 
     # ---- the planner's view -----------------------------------------------------------
     def request(self, position, mode: str, with_predictions: bool = True) -> PlanRequest:
         grid, origin, voxel = self.map.planner_grid("keep", with_predictions=with_predictions)
         if self.cfg.fence_world_bounds:
             fence(grid)
-        self._close_passages(grid, origin, voxel, position)
         c, r = self.cfg, self.robot_cfg
         return PlanRequest(grid=grid, origin=origin, voxel_m=voxel, start=tuple(float(v) for v in position),
                            goal=self.goal, costs=self.costs, limits=self.limits,
@@ -79,29 +76,6 @@ class Replanner:
                            planner=c.planner, seed=self.seed * 1000 + self.replans + self.plan_failures,
                            ceiling_m=c.flight_ceiling_m, goal_tolerance_m=c.goal_tolerance_m,
                            max_iterations=c.planner_iterations)
-
-    def _close_passages(self, grid, origin, voxel, position) -> None:
-        """A passage that observed voxels cut as the robot came near stays closed: a disk of the
-        body's radius at each such point is an obstacle in the ground layers, so that a later plan
-        does not find another line through the same marginal gap (forest:1300006). Points near
-        the robot or the goal are left open."""
-        if not self.closed:
-            return
-        o = np.asarray(origin, dtype=np.float64)
-        k1 = int(math.floor((self.robot_cfg.height_m - o[2]) / voxel - 1e-6))
-        X, Y, _ = grid.shape
-        xs = o[0] + (np.arange(X) + 0.5) * voxel
-        ys = o[1] + (np.arange(Y) + 0.5) * voxel
-        keep_clear = self.robot_cfg.radius_m + self.cfg.planning_margin_m + 2 * voxel
-        for cx, cy in self.closed:
-            if math.hypot(cx - position[0], cy - position[1]) < keep_clear + self.robot_cfg.radius_m or \
-                    math.hypot(cx - self.goal[0], cy - self.goal[1]) < keep_clear + self.robot_cfg.radius_m:
-                continue
-            i0, i1 = np.searchsorted(xs, [cx - self.robot_cfg.radius_m, cx + self.robot_cfg.radius_m])
-            j0, j1 = np.searchsorted(ys, [cy - self.robot_cfg.radius_m, cy + self.robot_cfg.radius_m])
-            disk = (xs[i0:i1, None] - cx) ** 2 + (ys[None, j0:j1] - cy) ** 2 < self.robot_cfg.radius_m ** 2
-            sub = grid[i0:i1, j0:j1, :k1 + 1]
-            sub[disk] = OCCUPIED
 
     def _refresh(self, pm: _PlannerMap, position, mode: str) -> bool:
         return pm.refresh(self.request(position, mode, pm.with_predictions), self.cfg.unknown_policy)
@@ -131,8 +105,6 @@ class Replanner:
         if self.path is not None and fresh and self.pending is None and not robot.controller.path_done:
             invalid = not path_is_valid(self.path, self._basis().inflated, t - self.path_t0)
             need = need or invalid
-            if invalid and self.cfg.close_passages:
-                self._record_closed(t)
             if invalid and self.log is not None:
                 self._log_invalid(t)
         if not need or self.pending is not None:
@@ -212,43 +184,27 @@ class Replanner:
         robot.set_path(PlanResult(success=True, waypoints=pos[None, :], times_s=np.zeros(1), modes=[]))
 
     # ---- logging (debugging only) -----------------------------------------------------
-    def _blocker(self, t: float):
-        """((segment index, from, to), first blocked point, its cell centre, observed voxels,
-        predicted voxels, on the ground) of the invalidated path, or None."""
+    def _log_invalid(self, t: float) -> None:
         inflated = self._basis().inflated
         bad = first_invalid_segment(self.path, inflated, t - self.path_t0)
-        if bad is None:
-            return None
-        k, a, b = bad
-        pts = inflated.segment_points(a, b)
-        q = pts[np.argmax(~inflated.is_valid(pts))]
-        v, o = inflated.voxel_m, inflated.origin
-        c = o + (np.floor((q - o) / v) + 0.5) * v
-        reach = self.robot_cfg.radius_m + self.cfg.planning_margin_m + v
-        if inflated.on_ground(q[2]):
-            z, h = inflated.ground_z, self.robot_cfg.height_m
-        else:
-            z, h = c[2] - 0.5 * v, (math.ceil(self.robot_cfg.height_m / v - 1e-9) + 1) * v
-        n_obs, n_pred = self.map.obstacles_near((c[0], c[1], z), reach, h)
-        return (k, a, b), q, c, n_obs, n_pred, bool(inflated.on_ground(q[2]))
-
-    def _record_closed(self, t: float) -> None:
-        got = self._blocker(t)
-        if got is not None and got[3] > 0 and got[5]:
-            self.closed.append((float(got[1][0]), float(got[1][1])))
-
-    def _log_invalid(self, t: float) -> None:
-        got = self._blocker(t)
-        if got is not None:
-            (k, a, b), q, c, n_obs, n_pred, _ = got
-            what = (f"{n_obs} observed, {n_pred} predicted voxels" if n_obs + n_pred else
-                    "a closed passage" if self._in_closed(c) else "the map's fenced edge")
+        if bad is not None:
+            k, a, b = bad
+            pts = inflated.segment_points(a, b)
+            q = pts[np.argmax(~inflated.is_valid(pts))]
+            # what InflatedGrid tests there: blocked voxel centres within the inflation's reach
+            # (body + margin + a voxel) of q's cell centre, over the body's layers (on the ground
+            # [ground, ground + height); in the air q's layer and the ceil(height / voxel) above)
+            v, o = inflated.voxel_m, inflated.origin
+            c = o + (np.floor((q - o) / v) + 0.5) * v
+            reach = self.robot_cfg.radius_m + self.cfg.planning_margin_m + v
+            if inflated.on_ground(q[2]):
+                z, h = inflated.ground_z, self.robot_cfg.height_m
+            else:
+                z, h = c[2] - 0.5 * v, (math.ceil(self.robot_cfg.height_m / v - 1e-9) + 1) * v
+            n_obs, n_pred = self.map.obstacles_near((c[0], c[1], z), reach, h)
+            what = f"{n_obs} observed, {n_pred} predicted voxels" if n_obs + n_pred else "the map's fenced edge"
             self.log(f"  invalid at t={t:.2f}: segment {k}: {np.round(a, 2).tolist()} -> {np.round(b, 2).tolist()} "
                      f"first blocked at {np.round(q, 2).tolist()} by {what}")
-
-    def _in_closed(self, c) -> bool:
-        reach = 2 * self.robot_cfg.radius_m + self.cfg.planning_margin_m + self.map.config.voxel_m
-        return any(math.hypot(c[0] - x, c[1] - y) < reach for x, y in self.closed)
 
     def _log_plan(self, t, s, periodic, invalid, res, on_fallback) -> None:
         wp = np.round(np.asarray(res.waypoints)[:4], 2).tolist() if res.success else []
