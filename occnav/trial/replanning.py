@@ -202,6 +202,8 @@ class Replanner:
             else:
                 z, h = c[2] - 0.5 * v, (math.ceil(self.robot_cfg.height_m / v - 1e-9) + 1) * v
             n_obs, n_pred = self.map.obstacles_near((c[0], c[1], z), reach, h)
+            if self.on_fallback:   # the observed-only map this path is checked on has no predictions
+                n_pred = 0
             what = f"{n_obs} observed, {n_pred} predicted voxels" if n_obs + n_pred else "the map's fenced edge"
             self.log(f"  invalid at t={t:.2f}: segment {k}: {np.round(a, 2).tolist()} -> {np.round(b, 2).tolist()} "
                      f"first blocked at {np.round(q, 2).tolist()} by {what}")
