@@ -268,7 +268,10 @@ def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None
     weights, so that their keys, and `--resume` over older rows, stay as they were. `device`:
     where the module runs (GPU floats may differ from the CPU's); "cpu" adds nothing to the
     key, for the same reason."""
-    blob = {"trial": config.to_dict(), "checkpoint": checkpoint}
+    trial = config.to_dict()
+    if trial["prediction_persistence"] == 1:   # added later, 1 = as before: older rows keep their keys
+        del trial["prediction_persistence"]
+    blob = {"trial": trial, "checkpoint": checkpoint}
     if module is not None:
         blob["module"] = module
     if device != "cpu":

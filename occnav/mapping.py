@@ -125,6 +125,7 @@ class VoxelMap:
         self.observed = np.zeros(self.dims, dtype=bool)
         self.ground = np.zeros(self.dims, dtype=bool)      # observed ground returns
         self.predicted = np.zeros(self.dims, dtype=bool)
+        self.streak = None          # consecutive insertions that marked each voxel (persistence > 1)
         self.hit_count = np.zeros(self.dims, dtype=np.uint8)  # returns per voxel (saturating)
         self._box_lo = self.grid.origin
         self._box_hi = self.grid.origin + np.array(self.dims) * c.voxel_m
@@ -232,26 +233,48 @@ class VoxelMap:
         self.ground.reshape(-1)[ground_idx] = True
 
     # ---- predicted layer ------------------------------------------------------------
-    def insert_prediction(self, labels: np.ndarray, grid: GridSpec = NAV_GRID, pose=(0.0, 0.0, 0.0, 0.0)) -> int:
+    def insert_prediction(self, labels: np.ndarray, grid: GridSpec = NAV_GRID, pose=(0.0, 0.0, 0.0, 0.0),
+                          persistence: int = 1) -> int:
         """Add a local semantic grid (labels [X,Y,Z], grid frame at `pose`) to the predicted layer.
 
+        `persistence` k > 1: a voxel is predicted only once k consecutive insertions covering it
+        marked it (a voxel the network flickers on between cycles does not reach the planner).
         Returns the number of world voxels predicted occupied after the insertion.
         """
         c = self.config
-        if c.prediction_policy == "replace":
-            self.predicted[:] = False
-        elif c.prediction_policy == "window":
-            self.predicted[self.window_columns(grid, pose)] = False
         labels = np.asarray(labels)
         keep = labels > 0
         if c.predicted_exclude_classes:
             keep &= ~np.isin(labels, np.asarray(c.predicted_exclude_classes))
         idx = np.argwhere(keep)
+        flat = np.zeros(0, dtype=np.int64)
         if len(idx):
             centres = grid.origin + (idx + 0.5) * grid.voxel_m
             world = transform_points(pose_matrix(*pose), centres)
             world = world[world[:, 2] >= c.ground_z_m]
-            self.predicted.reshape(-1)[self._flat(world)] = True
+            flat = self._flat(world)
+        if persistence <= 1:
+            if c.prediction_policy == "replace":
+                self.predicted[:] = False
+            elif c.prediction_policy == "window":
+                self.predicted[self.window_columns(grid, pose)] = False
+            self.predicted.reshape(-1)[flat] = True
+            return int(self.predicted.sum())
+        if self.streak is None:
+            self.streak = np.zeros(self.dims, dtype=np.uint8)
+        now = np.zeros(self.dims, dtype=bool)
+        now.reshape(-1)[flat] = True
+        if c.prediction_policy == "replace":
+            covered = np.ones(self.dims, dtype=bool)
+        elif c.prediction_policy == "window":
+            covered = np.broadcast_to(self.window_columns(grid, pose)[:, :, None], self.dims) | now
+        else:   # accumulate: a streak, once reached, stays
+            covered = now
+        self.streak[covered & ~now] = 0
+        np.minimum(self.streak.astype(np.int16) + now, 255, out=self.streak, casting="unsafe", where=now)
+        self.predicted[covered] = self.streak[covered] >= persistence
+        if c.prediction_policy == "accumulate":
+            self.predicted |= self.streak >= persistence
         return int(self.predicted.sum())
 
     def window_columns(self, grid: GridSpec = NAV_GRID, pose=(0.0, 0.0, 0.0, 0.0)) -> np.ndarray:

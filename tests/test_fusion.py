@@ -209,3 +209,36 @@ def test_threshold_table_scores_added_voxels_by_threshold_and_ring():
     # the seen column (ring 0) holds no hidden voxel; the false column x=3 lies 1 voxel from it
     assert by[(0, 0.6)]["recall"] == 0.0
     assert choose_threshold(rows)["threshold"] == 0.8
+
+
+class FlickeringWall(HallucinatedWall):
+    """The same wall, sure of it (p = 1) but only on every other call: a gated module."""
+
+    name = "flickering-wall"
+    confidence_threshold = 0.5
+
+    def __init__(self):
+        self.calls = 0
+
+    def complete(self, scan, local_occupancy, points_grid, pose):
+        self.calls += 1
+        labels = super().complete(scan, local_occupancy, points_grid, pose).labels
+        if self.calls % 2 == 0:
+            labels[:] = 0
+        probs = np.zeros((20,) + labels.shape, dtype=np.float32)
+        probs[0] = labels == 0
+        probs[CLASS_ID["building"]] = labels > 0
+        return Completion(labels=labels, probs=probs)
+
+
+def test_persistence_keeps_a_flickering_prediction_out_of_the_map(worlds):
+    keys = ("status", "movement_time_s", "energy_j", "replans", "fallback_plans")
+    path = str(worlds / "empty.yaml")
+    at_once = TrialConfig(**{**WALLED.__dict__, "prediction_persistence": 1})
+    flicker = run_trial(path, FlickeringWall(), 0, at_once)
+    assert flicker["fallback_plans"] >= 1                      # each cycle it is there, it blocks
+    steady = TrialConfig(**{**WALLED.__dict__, "prediction_persistence": 2})
+    row = run_trial(path, FlickeringWall(), 0, steady)
+    assert {k: row[k] for k in keys} == {k: v for k, v in run_trial(path, "none", 0, steady).items() if k in keys}
+    with pytest.raises(Exception, match="trial.prediction_persistence"):
+        TrialConfig.from_dict({"prediction_persistence": 0}, "x.yaml")

@@ -177,3 +177,21 @@ def test_obstacles_near_counts_observed_and_predicted_voxels_apart():
     assert m.obstacles_near((1.0, 1.0, 0.2), 0.6, 0.3) == (0, 2)   # body from 0.2 to 0.5 m
     m.observed[idx((1.5, 1.1, 0.15))] = True          # observed wins over the prediction
     assert m.obstacles_near((1.0, 1.0, 0.0), 0.6, 0.3) == (1, 0)
+
+
+@pytest.mark.parametrize("policy", ["window", "replace", "accumulate"])
+def test_persistent_predictions_need_consecutive_cycles(policy):
+    lab = np.zeros(NAV_GRID.dims, np.uint8)
+    lab[10, 64, 3] = 13                              # world (2.1, 0.1, 0.6) at pose 0
+    empty = np.zeros_like(lab)
+    pose = (0.0, 0.0, 0.0, 0.0)
+    m = VoxelMap((-10, -10, 10, 10), MapConfig(prediction_policy=policy))
+    assert m.insert_prediction(lab, NAV_GRID, pose, persistence=2) == 0          # once: not yet
+    assert m.insert_prediction(lab, NAV_GRID, pose, persistence=2) == 1          # twice in a row
+    (i, j, k), = np.argwhere(m.predicted)
+    assert (i, j, k) == (60, 50, 3)
+    gone = m.insert_prediction(empty, NAV_GRID, pose, persistence=2)
+    assert gone == (1 if policy == "accumulate" else 0)
+    assert m.insert_prediction(lab, NAV_GRID, pose, persistence=2) == gone        # the streak restarts
+    one = VoxelMap((-10, -10, 10, 10), MapConfig(prediction_policy=policy))
+    assert one.insert_prediction(lab, NAV_GRID, pose) == 1                          # default: at once

@@ -58,6 +58,11 @@ class TrialConfig:
     # module's own threshold (a shipped network's, chosen on validation frames), 0: every
     # voxel its labels mark. Modules without probabilities (oracle, user modules) are not gated.
     prediction_min_confidence: float | None = None
+    # ... and only once the gate passed it in this many consecutive perception cycles (1: at
+    # once): a network's voxel that flickers between cycles would invalidate the path each time
+    # it comes back. Gated modules only (the oracle's labels do not flicker). 2: chosen on the
+    # validation worlds against 1 by a rule written before the run (README)
+    prediction_persistence: int = 2
     # when the completed map has no path, plan on the observed map (and count it in the row)
     # instead of failing: a hallucinated wall may slow a trial, never end it
     fallback_to_observed: bool = True
@@ -88,6 +93,8 @@ class TrialConfig:
         c = self.prediction_min_confidence
         if c is not None and not 0.0 <= c <= 1.0:
             raise ConfigError(None, "trial.prediction_min_confidence", f"must be in [0, 1] or null, got {c!r}")
+        if not 1 <= self.prediction_persistence <= 255:
+            raise ConfigError(None, "trial.prediction_persistence", f"must be in 1..255, got {self.prediction_persistence!r}")
         if self.unknown_policy not in ("optimistic", "pessimistic"):
             raise ConfigError(None, "trial.unknown_policy", "must be optimistic or pessimistic")
         if self.planner is not None:

@@ -9,6 +9,9 @@ map only through these rules, so that a wrong prediction can slow a trial but ne
   chosen on validation frames for precision: see `occnav eval --choose-threshold`); it then
   takes the most likely of those classes, so that an obstacle split over several classes is
   not lost to an argmax that picks ground;
+- persistence: with `TrialConfig.prediction_persistence` k > 1, a gated voxel enters only after
+  k consecutive cycles passed it, so that one the network flickers on does not cut the path
+  each time it returns;
 - observed wins: predictions fill only voxels the robot has never observed (`MapConfig`),
   so a voxel seen free stays free;
 - the robot's own column and the goal's are never covered (`prediction_clear_radius_m`);
@@ -54,6 +57,7 @@ class Perceiving:
         self.module, self.cfg, self.goal = module, cfg, np.asarray(goal, dtype=np.float64)
         self.uses_input = getattr(module, "uses_input", True) and not cfg.perception_uses_map_scan
         self.threshold = confidence_threshold(module, cfg)
+        self.persistence = int(cfg.prediction_persistence) if self.threshold > 0 else 1
         if self.threshold > 0 and hasattr(module, "with_probs"):
             module.with_probs = True   # the gate needs the softmax the map alone would skip
         self.next_s = 0.0
@@ -86,7 +90,7 @@ class Perceiving:
 
     def _fuse(self, vmap, labels, pose, position) -> None:
         t0 = time.perf_counter()
-        vmap.insert_prediction(labels, self.module.grid, pose)
+        vmap.insert_prediction(labels, self.module.grid, pose, self.persistence)
         vmap.clear_predicted_near(position, self.cfg.prediction_clear_radius_m)
         vmap.clear_predicted_near(self.goal, self.cfg.prediction_clear_radius_m)
         self.fuse_wall_s += time.perf_counter() - t0
