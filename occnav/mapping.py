@@ -264,17 +264,16 @@ class VoxelMap:
             self.streak = np.zeros(self.dims, dtype=np.uint8)
         now = np.zeros(self.dims, dtype=bool)
         now.reshape(-1)[flat] = True
+        # the voxels this insertion speaks for: a streak is broken only where it saw nothing
         if c.prediction_policy == "replace":
             covered = np.ones(self.dims, dtype=bool)
         elif c.prediction_policy == "window":
             covered = np.broadcast_to(self.window_columns(grid, pose)[:, :, None], self.dims) | now
-        else:   # accumulate: a streak, once reached, stays
+        else:   # accumulate: nothing is ever taken back
             covered = now
         self.streak[covered & ~now] = 0
-        np.minimum(self.streak.astype(np.int16) + now, 255, out=self.streak, casting="unsafe", where=now)
+        self.streak[now] = np.minimum(self.streak[now].astype(np.int16) + 1, 255)
         self.predicted[covered] = self.streak[covered] >= persistence
-        if c.prediction_policy == "accumulate":
-            self.predicted |= self.streak >= persistence
         return int(self.predicted.sum())
 
     def window_columns(self, grid: GridSpec = NAV_GRID, pose=(0.0, 0.0, 0.0, 0.0)) -> np.ndarray:

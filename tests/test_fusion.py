@@ -240,5 +240,8 @@ def test_persistence_keeps_a_flickering_prediction_out_of_the_map(worlds):
     steady = TrialConfig(**{**WALLED.__dict__, "prediction_persistence": 2})
     row = run_trial(path, FlickeringWall(), 0, steady)
     assert {k: row[k] for k in keys} == {k: v for k, v in run_trial(path, "none", 0, steady).items() if k in keys}
+    ungated = FlickeringWall()
+    ungated.confidence_threshold = None                        # no gate: persistence does not apply
+    assert run_trial(path, ungated, 0, steady)["fallback_plans"] >= 1
     with pytest.raises(Exception, match="trial.prediction_persistence"):
         TrialConfig.from_dict({"prediction_persistence": 0}, "x.yaml")
