@@ -24,3 +24,21 @@ def test_a_retrained_checkpoint_changes_the_key(tmp_path):
     assert config_hash(cfg, str(a), fa) != config_hash(cfg, str(a), fb)
     # the shipped checkpoint carries its recorded fusion threshold into the key
     assert module_fingerprint("occrwkv", None)["threshold"] is not None
+
+
+def test_rows_run_before_persistence_existed_keep_their_keys():
+    """Session 5's `none` row of the default benchmark was keyed before `prediction_persistence`
+    existed: the same config with persistence 1 gives its key, the new default another."""
+    import dataclasses
+    import json
+    from pathlib import Path
+
+    from occnav.bench import load_experiment
+
+    root = Path(__file__).resolve().parents[1]
+    rows = [json.loads(line) for line in open(root / "docs/results/table3_persistence1_trials.jsonl")]
+    old = next(r for r in rows if r["perception"] == "none")
+    trial = load_experiment(root / "experiments/table3.yaml").trial
+    assert trial.prediction_persistence == 2
+    assert config_hash(dataclasses.replace(trial, prediction_persistence=1), None, None) == old["config_hash"]
+    assert config_hash(trial, None, None) != old["config_hash"]
