@@ -125,7 +125,7 @@ class VoxelMap:
         self.observed = np.zeros(self.dims, dtype=bool)
         self.ground = np.zeros(self.dims, dtype=bool)      # observed ground returns
         self.predicted = np.zeros(self.dims, dtype=bool)
-        self.streak = None          # consecutive insertions that marked each voxel (persistence > 1)
+        self.streak = np.zeros(self.dims, dtype=np.uint8)  # consecutive insertions that marked each voxel
         self.hit_count = np.zeros(self.dims, dtype=np.uint8)  # returns per voxel (saturating)
         self._box_lo = self.grid.origin
         self._box_hi = self.grid.origin + np.array(self.dims) * c.voxel_m
@@ -237,8 +237,8 @@ class VoxelMap:
                           persistence: int = 1) -> int:
         """Add a local semantic grid (labels [X,Y,Z], grid frame at `pose`) to the predicted layer.
 
-        `persistence` k > 1: a voxel is predicted only once k consecutive insertions covering it
-        marked it (a voxel the network flickers on between cycles does not reach the planner).
+        A voxel is predicted once `persistence` consecutive insertions covering it marked it (1:
+        at once; more: a voxel the network flickers on between cycles does not reach the planner).
         Returns the number of world voxels predicted occupied after the insertion.
         """
         c = self.config
@@ -247,24 +247,13 @@ class VoxelMap:
         if c.predicted_exclude_classes:
             keep &= ~np.isin(labels, np.asarray(c.predicted_exclude_classes))
         idx = np.argwhere(keep)
-        flat = np.zeros(0, dtype=np.int64)
+        now = np.zeros(self.dims, dtype=bool)
         if len(idx):
             centres = grid.origin + (idx + 0.5) * grid.voxel_m
             world = transform_points(pose_matrix(*pose), centres)
             world = world[world[:, 2] >= c.ground_z_m]
-            flat = self._flat(world)
-        if persistence <= 1:
-            if c.prediction_policy == "replace":
-                self.predicted[:] = False
-            elif c.prediction_policy == "window":
-                self.predicted[self.window_columns(grid, pose)] = False
-            self.predicted.reshape(-1)[flat] = True
-            return int(self.predicted.sum())
-        if self.streak is None:
-            self.streak = np.zeros(self.dims, dtype=np.uint8)
-        now = np.zeros(self.dims, dtype=bool)
-        now.reshape(-1)[flat] = True
-        # the voxels this insertion speaks for: a streak is broken only where it saw nothing
+            now.reshape(-1)[self._flat(world)] = True
+        # the voxels this insertion speaks for: a streak breaks only where it saw nothing there
         if c.prediction_policy == "replace":
             covered = np.ones(self.dims, dtype=bool)
         elif c.prediction_policy == "window":

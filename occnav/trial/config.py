@@ -60,7 +60,7 @@ class TrialConfig:
     prediction_min_confidence: float | None = None
     # ... and only once the gate passed it in this many consecutive perception cycles (1: at
     # once): a network's voxel that flickers between cycles would invalidate the path each time
-    # it comes back. Gated modules only (the oracle's labels do not flicker). 2: chosen on the
+    # it comes back. Modules with a confidence threshold only (the oracle's labels do not flicker). 2: chosen on the
     # validation worlds against 1 by a rule written before the run (README)
     prediction_persistence: int = 2
     # when the completed map has no path, plan on the observed map (and count it in the row)
