@@ -271,6 +271,9 @@ def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None
     trial = config.to_dict()
     if trial["prediction_persistence"] == 1:   # added later, 1 = as before: older rows keep their keys
         del trial["prediction_persistence"]
+    if trial["map"]["input_mode"] == "auto":
+        # auto = scan for every checkpoint older than it (a newer one's weights are in the key)
+        trial["map"]["input_mode"] = "scan"
     blob = {"trial": trial, "checkpoint": checkpoint}
     if module is not None:
         blob["module"] = module

@@ -41,11 +41,13 @@ local grid into the world map. The policy (`MapConfig`):
       ground classes road, parking, sidewalk, other-ground, terrain); predictions below
       `ground_z_m` are dropped too (the planner assumes flat ground).
 
-Local input grid for perception (`local_input`): by default the occupancy of the CURRENT
-scan's returns in the local nav grid (`occnav.grid.NAV_GRID`, the robot's footprint frame),
-ground returns included: that is what a SemanticKITTI-style single-scan input is, and what
-the networks were trained on. `input_mode="accumulated"` instead resamples every observed
-occupied (and ground) voxel of the world map into the local grid.
+Local input grid for perception (`local_input`): with `input_mode="scan"` the occupancy of the
+CURRENT scan's returns in the local nav grid (`occnav.grid.NAV_GRID`, the robot's footprint
+frame), ground returns included: what a SemanticKITTI-style single-scan input is;
+`"accumulated"` resamples every observed occupied (and ground) voxel of the world map into the
+local grid (what the robot has seen so far). `"auto"` (default) gives each network the input
+its checkpoint was trained on (`input_mode` in its metadata, `occnav train --input-mode`;
+"scan" for checkpoints without one), so a trial never feeds a network the other kind.
 """
 from __future__ import annotations
 
@@ -62,6 +64,9 @@ from occrwkv.data.labels import DRIVABLE_CLASSES
 from planners.api import FREE, OCCUPIED, UNKNOWN
 
 GROUND_CLASSES = DRIVABLE_CLASSES   # predictions of these never become obstacles
+
+
+INPUT_MODES = ("auto", "scan", "accumulated")
 
 
 @dataclass(frozen=True)
@@ -82,15 +87,15 @@ class MapConfig:
     prediction_policy: str = "window"   # "window" (default), "replace" (AGRNav, global) or "accumulate"
     observed_wins: bool = True
     predicted_exclude_classes: tuple[int, ...] = GROUND_CLASSES
-    input_mode: str = "scan"         # "scan" (single scan, as in training) or "accumulated"
+    input_mode: str = "auto"         # "auto" (what the network's checkpoint was trained on), "scan" or "accumulated"
 
     def __post_init__(self):
         check_types(self, "map")
         if self.prediction_policy not in ("replace", "window", "accumulate"):
             raise ConfigError(None, "map.prediction_policy",
                               f"must be replace, window or accumulate, got {self.prediction_policy!r}")
-        if self.input_mode not in ("scan", "accumulated"):
-            raise ConfigError(None, "map.input_mode", f"must be scan or accumulated, got {self.input_mode!r}")
+        if self.input_mode not in INPUT_MODES:
+            raise ConfigError(None, "map.input_mode", f"must be auto, scan or accumulated, got {self.input_mode!r}")
         if self.keep_after_hits < 0 or self.keep_after_hits > 255:
             raise ConfigError(None, "map.keep_after_hits", "must be in 0..255")
         if self.carve_stride < 1:
@@ -346,18 +351,21 @@ class VoxelMap:
             raise ConfigError(None, "unknown_policy", f"must be keep, free or occupied, got {unknown_policy!r}")
         return g, tuple(float(v) for v in self.grid.origin), self.config.voxel_m
 
-    def local_input(self, scan, grid: GridSpec = NAV_GRID) -> tuple[np.ndarray, np.ndarray, tuple]:
-        """Perception input in the local grid below the sensor.
+    def local_input(self, scan, grid: GridSpec = NAV_GRID,
+                    input_mode: str | None = None) -> tuple[np.ndarray, np.ndarray, tuple]:
+        """Perception input in the local grid below the sensor; `input_mode` (scan or
+        accumulated) overrides the config's ("auto" and None: the config's, auto = scan).
 
         Returns (points_grid [N,4] float32 in the grid frame, occupancy bool [X,Y,Z], grid pose).
         """
+        mode = input_mode if input_mode not in (None, "auto") else self.config.input_mode
         T = np.asarray(scan.pose, dtype=np.float64)
         pose = grid_pose_of(T)
         h = T[2, 3]  # sensor height above the grid origin (flat ground at z = 0)
         pts = np.asarray(scan.points, dtype=np.float32).copy()
         pts[:, 2] += np.float32(h)
         occ = np.zeros(grid.dims, dtype=bool)
-        if self.config.input_mode == "scan":
+        if mode in ("scan", "auto"):
             idx, inside = grid.index(pts[:, :3])
         else:
             src = np.argwhere(self.occupied | self.ground)

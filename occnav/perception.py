@@ -210,6 +210,7 @@ class NetworkPerception(PerceptionModule):
         if self.device != "cpu":
             self.model = self.model.to(self.device)
         self.grid = model_grid(self.model)
+        self.input_mode = checkpoint_input_mode(self.model, path)
         # the trial gates predicted voxels by p(obstacle) >= this (occnav.trial.perceiving)
         self.confidence_threshold = fusion_threshold(path)
 
@@ -219,6 +220,15 @@ class NetworkPerception(PerceptionModule):
         with torch.no_grad():
             labels, probs = self.model.predict(points_grid, local_occupancy, with_probs=self.with_probs)
         return Completion(labels=np.asarray(labels, dtype=np.uint8), probs=probs)
+
+
+def checkpoint_input_mode(model, path) -> str:
+    """The input occupancy a checkpoint was trained on (`occnav train --input-mode`): "scan"
+    (one scan, also for checkpoints older than the option) or "accumulated"."""
+    mode = (getattr(model, "checkpoint_meta", None) or {}).get("input_mode") or "scan"
+    if mode not in ("scan", "accumulated"):
+        raise ConfigError(str(path), "checkpoint", f"unknown input_mode {mode!r} in its metadata")
+    return mode
 
 
 def model_grid(model) -> GridSpec:

@@ -48,7 +48,7 @@ import torch
 from torch.utils.data import DataLoader, Sampler
 from tqdm import tqdm
 
-from .data.dataset import SSCDataset, collate
+from .data.dataset import INPUT_MODES, SSCDataset, collate
 from .config import resolve_config
 from .configio import check_types, load_dataclass, read_yaml
 from .errors import OccRWKVError
@@ -105,6 +105,7 @@ class TrainConfig:
     val_every_steps: int | None = None   # also validate every N steps (runs shorter than an epoch)
     hidden_obstacle_weight: float = 0.0  # + this x `losses.hidden_obstacle_loss` (0: the model's loss alone)
     hidden_pos_weight: float = 1.0       # that term's weight of hidden obstacle voxels against hidden empty ones
+    input_mode: str = "scan"             # "scan" or "accumulated" (the route's scans so far; data.accumulate)
 
     def __post_init__(self):
         check_types(self, None, TrainConfigError)
@@ -125,6 +126,8 @@ class TrainConfig:
             raise TrainConfigError(None, "hidden_obstacle_weight", f"must be >= 0, got {self.hidden_obstacle_weight}")
         if not self.hidden_pos_weight > 0:
             raise TrainConfigError(None, "hidden_pos_weight", f"must be > 0, got {self.hidden_pos_weight}")
+        if self.input_mode not in INPUT_MODES:
+            raise TrainConfigError(None, "input_mode", f"must be one of {', '.join(INPUT_MODES)}, got {self.input_mode!r}")
         if self.log not in ("csv", "none"):
             raise TrainConfigError(None, "log", f"unknown logger {self.log!r} (csv or none)")
 
@@ -262,15 +265,17 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
     torch.manual_seed(seed)
     random.seed(seed)
     cfg = resolve_config(config)
-    train_set = SSCDataset(data_dir, "train", cfg, augment=True, seed=seed, max_frames=max_frames)
-    val_set = SSCDataset(data_dir, "val", cfg, augment=False, seed=seed, max_frames=max_frames)
+    train_set = SSCDataset(data_dir, "train", cfg, augment=True, seed=seed, max_frames=max_frames,
+                           input_mode=tc.input_mode)
+    val_set = SSCDataset(data_dir, "val", cfg, augment=False, seed=seed, max_frames=max_frames,
+                         input_mode=tc.input_mode)
     if val_frames is not None and len(val_set) > val_frames:
         pick = np.linspace(0, len(val_set) - 1, val_frames).round().astype(int)
         val_set.frames = [val_set.frames[i] for i in pick]
     if len(train_set) == 0:
         raise TrainingSetupError(f"{data_dir}: the train split has no frames (sequences/XX/voxels/*.bin)")
     # the loss weights 1/ln(count) live in the model config, so the checkpoint carries them
-    sc_freq, ss_freq = class_frequencies((train_set.load(i) for i in range(len(train_set))),
+    sc_freq, ss_freq = class_frequencies((train_set.load(i, accumulate=False) for i in range(len(train_set))),
                                          progress=progress and info.is_main)
     cfg = cfg.replace(sc_class_freq=sc_freq, ss_class_freq=ss_freq)
     model = occrwkv.build(model_name, cfg, **(build_kwargs or {}))
@@ -313,7 +318,7 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
             find_unused_parameters=unused is None)
     meta = {"model_name": model_name, "config_name": cfg.name, "data": str(data_dir), "seed": seed,
             "lr": lr, "lr_decay": lr_decay, "batch_size": batch_size, "world_size": info.world_size,
-            "init_from": None if init_from is None else str(init_from)}
+            "init_from": None if init_from is None else str(init_from), "input_mode": tc.input_mode}
     steps_log = _CsvLog(out_dir / "steps.csv", info.is_main and log == "csv")
     epochs_log = _CsvLog(out_dir / "epochs.csv", info.is_main and log == "csv")
 

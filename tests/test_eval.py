@@ -127,3 +127,17 @@ def test_eval_bad_options_are_one_line(setup, capsys, flags, words):
     assert main(["eval", "--checkpoint", str(ckpts["occrwkv"]), "--data", str(data), *flags]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and words in err and "Traceback" not in err
+
+
+def test_eval_uses_the_input_each_checkpoint_was_trained_on(setup, capsys, tmp_path):
+    root, data, ckpts = setup
+    torch.manual_seed(0)
+    acc = tmp_path / "acc.pt"
+    occrwkv.save_checkpoint(occrwkv.build("occrwkv", "tiny"), acc, input_mode="accumulated")
+    assert main(["eval", "--model", "occrwkv", "--checkpoint", str(acc), "--data", str(data), "--split", "val",
+                 "--also", f"sconet:{ckpts['sconet']}", "--fps-frames", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "occrwkv: accumulated input" in out and "sconet: scan input" in out
+    assert main(["eval", "--model", "occrwkv", "--checkpoint", str(acc), "--data", str(data), "--split", "val",
+                 "--input-mode", "scan", "--fps-frames", "1"]) == 0
+    assert "occrwkv: scan input" in capsys.readouterr().out

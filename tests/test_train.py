@@ -129,3 +129,22 @@ def test_hidden_obstacle_term_enters_the_logged_loss(data, tmp_path):
     assert "hidden_obstacle" not in a and float(b["hidden_obstacle"]) > 0
     # same seed, same frame, same weights: the totals differ by exactly the weighted term
     assert abs(float(b["loss"]) - float(a["loss"]) - 5.0 * float(b["hidden_obstacle"])) < 1e-3
+
+
+def test_accumulated_input_training_is_recorded_for_the_trial(data, tmp_path):
+    from occnav.cli import build_parser
+    from occnav.commands.train import train_config_of
+    from occnav.perception import NetworkPerception
+    from occrwkv.train import TrainConfig, TrainConfigError
+
+    r = train("occrwkv", "tiny", data, tmp_path, epochs=1, batch_size=1, seed=1, max_steps=1,
+              input_mode="accumulated", progress=False)
+    assert r.step == 1
+    assert occrwkv.load_checkpoint(tmp_path / "last.pt").checkpoint_meta["input_mode"] == "accumulated"
+    # a trial with map.input_mode auto gives this network the accumulated map
+    assert NetworkPerception("occrwkv", tmp_path / "last.pt").input_mode == "accumulated"
+    base = ["train", "--data", "d", "--out", "o"]
+    assert train_config_of(build_parser().parse_args(base)).input_mode == "scan"
+    assert train_config_of(build_parser().parse_args(base + ["--input-mode", "accumulated"])).input_mode == "accumulated"
+    with pytest.raises(TrainConfigError, match="input_mode"):
+        TrainConfig(input_mode="stacked")

@@ -40,6 +40,9 @@ def register(subparsers) -> None:
     p.add_argument("--fps-frames", type=int, default=10, help="frames timed for the median FPS")
     p.add_argument("--max-frames", type=int, default=None)
     p.add_argument("--device", default="cpu", help="cpu (default), cuda[:N], or auto (GPU if present)")
+    p.add_argument("--input-mode", choices=("auto", "scan", "accumulated"), default="auto",
+                   help="input occupancy: the frame's scan, or the scans of its route so far; auto "
+                        "(default): what each checkpoint was trained on")
     p.add_argument("--json", type=Path)
     p.add_argument("--write-predictions", type=Path, default=None, metavar="DIR",
                    help="also write the main --model's predictions as DIR/sequences/XX/predictions/NNNNNN.label "
@@ -103,15 +106,18 @@ def run(args) -> int:
     for name, model in models:
         model = model.to(args.device)
         grid = getattr(model, "cfg", None) or model.config
-        ds = SSCDataset(args.data, args.split, grid, max_frames=args.max_frames)
+        ds = SSCDataset(args.data, args.split, grid, max_frames=args.max_frames,
+                        input_mode=input_mode_of(args, model, name))
+        print(f"{name}: {ds.input_mode} input")
         rows[name] = evaluate_model(model, ds, args.device, threads=args.threads,
                                     fps_frames=args.fps_frames, name=name,
                                     predictions_dir=args.write_predictions if not rows else None)
     if args.no_completion:
         if grid is None:
             raise ConfigError(None, "--model", "no model to take the grid from")
+        mode = "scan" if args.input_mode == "auto" else args.input_mode
         rows["no completion"] = no_completion_metrics(
-            SSCDataset(args.data, args.split, grid, max_frames=args.max_frames))
+            SSCDataset(args.data, args.split, grid, max_frames=args.max_frames, input_mode=mode))
     print(f"split {args.split} of {args.data}; FPS with {args.threads} CPU threads; params in units, FLOPs in G")
     print(format_table(rows, extra_cols=_COLS))
     if args.json:
@@ -138,11 +144,12 @@ def _choose_threshold(args) -> int:
                                                  "threshold; pass prediction_min_confidence in a trial config instead")
     torch_threads(args.threads)
     model = occrwkv.load_checkpoint(ckpt).to(args.device)
-    ds = SSCDataset(args.data, args.split, getattr(model, "cfg", None) or model.config, max_frames=args.max_frames)
+    ds = SSCDataset(args.data, args.split, getattr(model, "cfg", None) or model.config, max_frames=args.max_frames,
+                    input_mode=input_mode_of(args, model, str(ckpt)))
     rows = threshold_table(model, ds, GROUND_CLASSES)
     best = choose_threshold(rows)
-    print(f"{args.model} ({ckpt}) on {args.split} of {args.data}, {len(ds)} frames: obstacle voxels added "
-          f"to the scan at p(obstacle) >= threshold")
+    print(f"{args.model} ({ckpt}) on {args.split} of {args.data}, {len(ds)} frames, {ds.input_mode} input: "
+          f"obstacle voxels added to the input at p(obstacle) >= threshold")
     print("threshold  precision  recall   F0.5    IoU   predicted")
     for r in (r for r in rows if r["ring"] is None):
         mark = "  <- chosen" if r is best else ""
@@ -166,6 +173,13 @@ def _choose_threshold(args) -> int:
         record_fusion_threshold(ckpt.name, best, f"{args.split} split of {args.data} ({len(ds)} frames)")
         print(f"recorded p_obstacle_min {best['threshold']:g} for {ckpt.name} in {FUSION_FILE}")
     return 0
+
+
+def input_mode_of(args, model, where: str) -> str:
+    """`--input-mode`, or with auto the input the checkpoint was trained on."""
+    from occnav.perception import checkpoint_input_mode
+
+    return checkpoint_input_mode(model, where) if args.input_mode == "auto" else args.input_mode
 
 
 def torch_threads(n: int) -> None:

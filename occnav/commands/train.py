@@ -14,7 +14,7 @@ CLI_DEFAULTS = {"epochs": 80}
 # flags that set a TrainConfig field of the same name (parsed with default None: "not given")
 _FIELD_FLAGS = ("resume", "epochs", "batch_size", "lr", "lr_decay", "seed", "workers", "time_limit_min",
                 "max_frames", "val_every", "init_from", "val_frames", "val_every_steps", "device", "log",
-                "hidden_obstacle_weight", "hidden_pos_weight")
+                "hidden_obstacle_weight", "hidden_pos_weight", "input_mode")
 
 
 def register(subparsers) -> None:
@@ -49,6 +49,9 @@ def register(subparsers) -> None:
                    help="add W x the p(obstacle) cross-entropy on voxels the input did not see (default 0)")
     p.add_argument("--hidden-pos-weight", type=float, default=None, metavar="W",
                    help="that term's weight of hidden obstacle voxels against hidden empty ones (default 1)")
+    p.add_argument("--input-mode", choices=("scan", "accumulated"), default=None,
+                   help="the input occupancy: the frame's scan (default) or the scans of its route so far, "
+                        "as a trial with map.input_mode: accumulated gives it")
     p.add_argument("--device", default=None, help="cpu (default), cuda[:N], or auto (GPU if present)")
     p.add_argument("--log", choices=("csv", "none"), default=None)
     p.set_defaults(func=run)

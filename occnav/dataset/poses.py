@@ -58,6 +58,16 @@ def sample_poses(rmap: RouteMap, routes: list[np.ndarray], counts: list[int], co
     return np.array(out, dtype=np.float64).reshape(-1, 4)
 
 
+def frame_layout(frames: int, extra_route: bool) -> tuple[int, int, int]:
+    """(start frames, start -> goal route frames, random route frames) of a sequence, in
+    that order. `occrwkv.data.accumulate.synthetic_chains` restates it (tested)."""
+    # the trial's first plan is made at the start, facing the goal (the heading a trial starts with)
+    n_start = 1 if frames >= 4 else 0
+    rest = frames - n_start
+    n_main = rest if not extra_route else int(np.ceil(rest * 0.6))
+    return n_start, n_main, rest - n_main
+
+
 def sequence_poses(spec, config: DatasetConfig, frames: int, rng: np.random.Generator) -> np.ndarray:
     """[K, 4] robot poses: most along the start -> goal route, the rest along a random route."""
     rmap = route_map(spec, config)
@@ -67,11 +77,8 @@ def sequence_poses(spec, config: DatasetConfig, frames: int, rng: np.random.Gene
     extra = random_route(rmap, rng) if frames >= 4 else None
     if extra is not None:
         routes.append(extra)
-    # the trial's first plan is made here, facing the goal (the heading a trial starts with)
-    n_start = 1 if frames >= 4 else 0
-    rest = frames - n_start
-    n_main = rest if extra is None else int(np.ceil(rest * 0.6))
-    poses = sample_poses(rmap, routes, [n_main, rest - n_main], config, rng, goals=[spec.goal, None])
+    n_start, n_main, n_extra = frame_layout(frames, extra is not None)
+    poses = sample_poses(rmap, routes, [n_main, n_extra], config, rng, goals=[spec.goal, None])
     if n_start:
         yaw0 = float(np.arctan2(spec.goal[1] - spec.start[1], spec.goal[0] - spec.start[0]))
         yaw0 += float(rng.normal(0.0, 0.1))

@@ -58,6 +58,9 @@ class Perceiving:
         self.uses_input = getattr(module, "uses_input", True) and not cfg.perception_uses_map_scan
         self.threshold = confidence_threshold(module, cfg)
         self.persistence = int(cfg.prediction_persistence) if self.threshold > 0 else 1
+        # "auto": the input the module's checkpoint was trained on (occnav.mapping.local_input)
+        self.input_mode = (cfg.map.input_mode if cfg.map.input_mode != "auto"
+                           else getattr(module, "input_mode", "scan"))
         if self.threshold > 0 and hasattr(module, "with_probs"):
             module.with_probs = True   # the gate needs the softmax the map alone would skip
         self.next_s = 0.0
@@ -71,7 +74,7 @@ class Perceiving:
         position = robot.state.position
         if sensing.scan is not None and t >= self.next_s - EPS_S:
             scan = sensing.perception_scan(robot) if self.uses_input else sensing.scan
-            points, occupancy, pose = sensing.map.local_input(scan, self.module.grid)
+            points, occupancy, pose = sensing.map.local_input(scan, self.module.grid, self.input_mode)
             t0 = time.perf_counter()
             completion = self.module.complete(scan, occupancy, points, pose)
             self.latencies_s.append(time.perf_counter() - t0)

@@ -11,6 +11,10 @@ Augmentation (train): one of {none, x flip, y flip, both}, applied to the points
 reversed), so each point stays in the voxel the flipped occupancy marks; point order is
 shuffled. The random stream is a function of (seed, epoch, index), so it does not depend
 on the number of DataLoader workers; call `set_epoch` each epoch.
+
+`input_mode="accumulated"` replaces the input occupancy by what the scans of the frames before
+it on its route hit (`occrwkv.data.accumulate`), the input a trial gives a network with
+`map.input_mode: accumulated`; the points stay the frame's own scan, as in the trial.
 """
 from __future__ import annotations
 
@@ -22,11 +26,13 @@ import torch
 from torch.utils.data import Dataset
 
 from . import io
+from .accumulate import Accumulator
 from .downsample import downsample_all
 from .labels import IGNORE, raw_to_completion, raw_to_learning
 from .splits import split_sequences
 
 _CROP_MARGIN_M = 1e-4  # keeps flipped points off the grid's outer faces
+INPUT_MODES = ("scan", "accumulated")
 
 
 @dataclass(frozen=True)
@@ -48,8 +54,13 @@ class GridGeometry:
 
 class SSCDataset(Dataset):
     def __init__(self, root, split: str, grid=None, *, lims=None, sizes=None, voxel_m=None,
-                 augment: bool = False, seed: int = 0, sequences=None, max_frames: int | None = None):
+                 augment: bool = False, seed: int = 0, sequences=None, max_frames: int | None = None,
+                 input_mode: str = "scan", accumulate_frames: int | None = None):
+        if input_mode not in INPUT_MODES:
+            raise ValueError(f"input_mode must be one of {', '.join(INPUT_MODES)}, got {input_mode!r}")
         self.root = Path(root)
+        self.input_mode, self.accumulate_frames = input_mode, accumulate_frames
+        self._accumulators: dict[str, Accumulator] = {}
         if grid is None:
             if lims is None or sizes is None:
                 raise ValueError("give grid= or lims= and sizes=")
@@ -83,8 +94,9 @@ class SSCDataset(Dataset):
                                   f"no height for frame {frame} ({len(heights)} lines)")
         return float(heights[i])
 
-    def load(self, index: int) -> dict:
-        """One frame, unaugmented: numpy arrays in the grid frame."""
+    def load(self, index: int, accumulate: bool = True) -> dict:
+        """One frame, unaugmented: numpy arrays in the grid frame. `accumulate=False` skips the
+        accumulated input (a pass that reads only the labels need not read the route's scans)."""
         seq, frame = self.frames[index]
         dims = self.grid.sizes
         points = io.read_points(io.frame_path(self.root, seq, "velodyne", frame, ".bin")).copy()
@@ -96,6 +108,10 @@ class SSCDataset(Dataset):
         hi = np.array([a[1] for a in self.grid.lims]) - _CROP_MARGIN_M
         keep = np.all((points[:, :3] > lo) & (points[:, :3] < hi), axis=1)
         occupancy = io.read_voxel_bits(io.frame_path(self.root, seq, "voxels", frame, ".bin"), dims)
+        if self.input_mode == "accumulated" and accumulate:
+            if seq not in self._accumulators:
+                self._accumulators[seq] = Accumulator(self.root, seq, self.grid, self.accumulate_frames)
+            occupancy = self._accumulators[seq].occupancy(frame)
         voxel_label = io.frame_path(self.root, seq, "voxels", frame, ".label")
         has_label = voxel_label.is_file()
         if has_label:
