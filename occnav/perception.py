@@ -58,7 +58,7 @@ def record_fusion_threshold(name: str, row: dict, chosen_on: str) -> None:
     from occrwkv.fusion import MIN_PRECISION
 
     data[name] = {"p_obstacle_min": float(row["threshold"]), "chosen_on": chosen_on,
-                  "criterion": f"the lowest threshold at which the obstacle voxels added to the scan reach "
+                  "criterion": f"the lowest threshold at which the obstacle voxels added to the input reach "
                                f"precision {MIN_PRECISION} (occrwkv.fusion)",
                   "precision": round(float(row["precision"]), 4), "recall": round(float(row["recall"]), 4)}
     FUSION_FILE.write_text(yaml.safe_dump(data, sort_keys=True))

@@ -170,7 +170,8 @@ def _choose_threshold(args) -> int:
                                          "data": str(args.data), "frames": len(ds), "chosen": best,
                                          "rows": rows}, indent=2) + "\n")
     if args.record:
-        record_fusion_threshold(ckpt.name, best, f"{args.split} split of {args.data} ({len(ds)} frames)")
+        record_fusion_threshold(ckpt.name, best, f"{args.split} split of {args.data} ({len(ds)} frames, "
+                                                 f"{ds.input_mode} input)")
         print(f"recorded p_obstacle_min {best['threshold']:g} for {ckpt.name} in {FUSION_FILE}")
     return 0
 
