@@ -272,8 +272,9 @@ def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None
     if trial["prediction_persistence"] == 1:   # added later, 1 = as before: older rows keep their keys
         del trial["prediction_persistence"]
     if trial["map"]["input_mode"] == "auto":
-        # auto = scan for every checkpoint older than it (a newer one's weights are in the key)
-        trial["map"]["input_mode"] = "scan"
+        # the input the module gets: auto is scan for every checkpoint older than it (so their
+        # rows keep their keys) and the checkpoint's own mode otherwise, never the forced one's key
+        trial["map"]["input_mode"] = (module or {}).get("input_mode", "scan")
     blob = {"trial": trial, "checkpoint": checkpoint}
     if module is not None:
         blob["module"] = module
@@ -283,8 +284,9 @@ def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None
 
 
 def module_fingerprint(perception: str, checkpoint: str | None) -> dict | None:
-    """{weights, threshold} of a network module: a retrained checkpoint or a re-chosen threshold
-    must not let `--resume` keep rows of the old one. None for modules that load no weights."""
+    """{weights, threshold[, input_mode]} of a network module: a retrained checkpoint or a
+    re-chosen threshold must not let `--resume` keep rows of the old one; `input_mode` only for a
+    checkpoint trained on another input than the scan. None for modules that load no weights."""
     from occnav.perception import REGISTRY, fusion_threshold, parse_name
 
     base, _ = parse_name(perception)
@@ -292,7 +294,21 @@ def module_fingerprint(perception: str, checkpoint: str | None) -> dict | None:
     path = Path(checkpoint) if checkpoint else (reg.checkpoint if reg is not None else None)
     if path is None or not path.is_file():
         return None
-    return {"weights": hashlib.sha1(path.read_bytes()).hexdigest()[:12], "threshold": fusion_threshold(path)}
+    fp = {"weights": hashlib.sha1(path.read_bytes()).hexdigest()[:12], "threshold": fusion_threshold(path)}
+    mode = _checkpoint_input_mode(path)
+    if mode != "scan":
+        fp["input_mode"] = mode
+    return fp
+
+
+def _checkpoint_input_mode(path: Path) -> str:
+    from occrwkv.checkpoint import CheckpointError, read_checkpoint
+
+    try:
+        meta = read_checkpoint(path).get("meta") or {}
+    except CheckpointError as err:
+        raise ConfigError(str(path), "checkpoint", err.message) from None
+    return meta.get("input_mode") or "scan"
 
 
 def make_tasks(exp: Experiment, device: str = "cpu") -> list[dict]:

@@ -42,3 +42,24 @@ def test_rows_run_before_persistence_existed_keep_their_keys():
     assert trial.prediction_persistence == 2
     assert config_hash(dataclasses.replace(trial, prediction_persistence=1), None, None) == old["config_hash"]
     assert config_hash(trial, None, None) != old["config_hash"]
+
+
+def test_the_input_a_network_gets_is_in_its_key(tmp_path):
+    """auto gives a checkpoint trained on the accumulated input that input: its rows must not share
+    a key with the same checkpoint forced onto the scan, while scan checkpoints keep auto == scan."""
+    import dataclasses
+
+    import occrwkv
+    from occnav.mapping import MapConfig
+
+    acc = tmp_path / "acc.pt"
+    occrwkv.save_checkpoint(occrwkv.build("occrwkv", "tiny"), acc, input_mode="accumulated")
+    fp = module_fingerprint("occrwkv", str(acc))
+    assert fp["input_mode"] == "accumulated"
+    auto, scan = TrialConfig(), dataclasses.replace(TrialConfig(), map=MapConfig(input_mode="scan"))
+    assert config_hash(auto, str(acc), fp) != config_hash(scan, str(acc), fp)
+    forced = dataclasses.replace(TrialConfig(), map=MapConfig(input_mode="accumulated"))
+    assert config_hash(auto, str(acc), fp) == config_hash(forced, str(acc), fp)
+    sco = module_fingerprint("sconet", None)          # the shipped SCONet: trained on scans
+    assert "input_mode" not in sco
+    assert config_hash(auto, None, sco) == config_hash(scan, None, sco)
