@@ -287,7 +287,7 @@ def module_fingerprint(perception: str, checkpoint: str | None) -> dict | None:
     """{weights, threshold[, input_mode]} of a network module: a retrained checkpoint or a
     re-chosen threshold must not let `--resume` keep rows of the old one; `input_mode` only for a
     checkpoint trained on another input than the scan. None for modules that load no weights."""
-    from occnav.perception import REGISTRY, fusion_threshold, parse_name
+    from occnav.perception import REGISTRY, checkpoint_input_mode, fusion_threshold, parse_name
 
     base, _ = parse_name(perception)
     reg = REGISTRY.get(base)
@@ -295,20 +295,19 @@ def module_fingerprint(perception: str, checkpoint: str | None) -> dict | None:
     if path is None or not path.is_file():
         return None
     fp = {"weights": hashlib.sha1(path.read_bytes()).hexdigest()[:12], "threshold": fusion_threshold(path)}
-    mode = _checkpoint_input_mode(path)
+    mode = checkpoint_input_mode(_checkpoint_meta(path), path)
     if mode != "scan":
         fp["input_mode"] = mode
     return fp
 
 
-def _checkpoint_input_mode(path: Path) -> str:
+def _checkpoint_meta(path: Path) -> dict:
     from occrwkv.checkpoint import CheckpointError, read_checkpoint
 
     try:
-        meta = read_checkpoint(path).get("meta") or {}
+        return read_checkpoint(path).get("meta") or {}
     except CheckpointError as err:
         raise ConfigError(str(path), "checkpoint", err.message) from None
-    return meta.get("input_mode") or "scan"
 
 
 def make_tasks(exp: Experiment, device: str = "cpu") -> list[dict]:

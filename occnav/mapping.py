@@ -66,7 +66,10 @@ from planners.api import FREE, OCCUPIED, UNKNOWN
 GROUND_CLASSES = DRIVABLE_CLASSES   # predictions of these never become obstacles
 
 
-INPUT_MODES = ("auto", "scan", "accumulated")
+# the inputs a network can be trained on (occrwkv.data.dataset.INPUT_MODES, which cannot import
+# this module; a test checks they agree) and "auto": each network the one its checkpoint names
+TRAINED_INPUT_MODES = ("scan", "accumulated")
+INPUT_MODES = ("auto", *TRAINED_INPUT_MODES)
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ import numpy as np
 
 from occnav.errors import ConfigError
 from occnav.grid import NAV_GRID, GridSpec
+from occnav.mapping import TRAINED_INPUT_MODES
 
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "occrwkv" / "weights"
 # The fusion threshold of each shipped checkpoint, chosen on validation frames by
@@ -210,7 +211,7 @@ class NetworkPerception(PerceptionModule):
         if self.device != "cpu":
             self.model = self.model.to(self.device)
         self.grid = model_grid(self.model)
-        self.input_mode = checkpoint_input_mode(self.model, path)
+        self.input_mode = checkpoint_input_mode(getattr(self.model, "checkpoint_meta", None), path)
         # the trial gates predicted voxels by p(obstacle) >= this (occnav.trial.perceiving)
         self.confidence_threshold = fusion_threshold(path)
 
@@ -222,11 +223,11 @@ class NetworkPerception(PerceptionModule):
         return Completion(labels=np.asarray(labels, dtype=np.uint8), probs=probs)
 
 
-def checkpoint_input_mode(model, path) -> str:
-    """The input occupancy a checkpoint was trained on (`occnav train --input-mode`): "scan"
-    (one scan, also for checkpoints older than the option) or "accumulated"."""
-    mode = (getattr(model, "checkpoint_meta", None) or {}).get("input_mode") or "scan"
-    if mode not in ("scan", "accumulated"):
+def checkpoint_input_mode(meta: dict | None, path) -> str:
+    """The input occupancy a checkpoint was trained on, from its metadata (`occnav train
+    --input-mode`): "scan" (one scan, also for checkpoints older than the option) or "accumulated"."""
+    mode = (meta or {}).get("input_mode") or "scan"
+    if mode not in TRAINED_INPUT_MODES:
         raise ConfigError(str(path), "checkpoint", f"unknown input_mode {mode!r} in its metadata")
     return mode
 

@@ -3,7 +3,6 @@ trial's map gives (occnav.mapping.local_input, input_mode accumulated), and `aut
 network the input its checkpoint was trained on."""
 from __future__ import annotations
 
-import math
 from types import SimpleNamespace
 
 import numpy as np
@@ -12,11 +11,12 @@ import pytest
 from occnav.dataset.poses import frame_layout
 from occnav.errors import ConfigError
 from occnav.grid import GridSpec, pose_matrix
-from occnav.mapping import MapConfig, VoxelMap
+from occnav.mapping import TRAINED_INPUT_MODES, MapConfig, VoxelMap
 from occnav.perception import checkpoint_input_mode
 from occnav.trial.perceiving import Perceiving
 from occrwkv.data import io
 from occrwkv.data.accumulate import chain_of, synthetic_chains
+from occrwkv.data.dataset import INPUT_MODES as DATASET_INPUT_MODES
 from occrwkv.data.dataset import GridGeometry, SSCDataset
 
 GRID = GridSpec(lims=((0.0, 6.4), (-3.2, 3.2), (-0.1, 1.5)), voxel_m=0.2)
@@ -83,7 +83,6 @@ def test_chains_follow_the_generators_frame_layout():
     ch = chain_of(frames, synthetic=True)
     assert ch["000008"] == frames[:9] and ch["000009"] == ["000009"] and ch["000013"] == frames[9:]
     assert chain_of(frames, synthetic=False)["000013"] == frames       # a real drive: one chain
-    assert math.ceil(13 * 0.6) == 8
 
 
 def test_auto_gives_each_module_its_checkpoints_input():
@@ -94,10 +93,11 @@ def test_auto_gives_each_module_its_checkpoints_input():
     assert Perceiving(SimpleNamespace(), cfg, (0, 0)).input_mode == "scan"      # oracle, none
     forced = SimpleNamespace(**{**vars(cfg), "map": MapConfig(input_mode="scan")})
     assert Perceiving(SimpleNamespace(input_mode="accumulated"), forced, (0, 0)).input_mode == "scan"
-    assert checkpoint_input_mode(SimpleNamespace(checkpoint_meta={}), "x.pt") == "scan"
-    assert checkpoint_input_mode(SimpleNamespace(checkpoint_meta={"input_mode": "accumulated"}), "x.pt") == "accumulated"
+    assert checkpoint_input_mode({}, "x.pt") == checkpoint_input_mode(None, "x.pt") == "scan"
+    assert checkpoint_input_mode({"input_mode": "accumulated"}, "x.pt") == "accumulated"
     with pytest.raises(ConfigError, match="x.pt.*input_mode"):
-        checkpoint_input_mode(SimpleNamespace(checkpoint_meta={"input_mode": "stacked"}), "x.pt")
+        checkpoint_input_mode({"input_mode": "stacked"}, "x.pt")
+    assert TRAINED_INPUT_MODES == DATASET_INPUT_MODES          # the two sides of the import rule agree
     with pytest.raises(ConfigError, match="map.input_mode"):
         MapConfig(input_mode="stacked")
     with pytest.raises(ValueError, match="input_mode"):

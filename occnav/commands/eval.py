@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 
 from occnav.errors import ConfigError
+from occnav.mapping import INPUT_MODES
 
 _COLS = ("params", "flops_g", "fps", "peak_mem_mb")
 
@@ -40,7 +41,7 @@ def register(subparsers) -> None:
     p.add_argument("--fps-frames", type=int, default=10, help="frames timed for the median FPS")
     p.add_argument("--max-frames", type=int, default=None)
     p.add_argument("--device", default="cpu", help="cpu (default), cuda[:N], or auto (GPU if present)")
-    p.add_argument("--input-mode", choices=("auto", "scan", "accumulated"), default="auto",
+    p.add_argument("--input-mode", choices=INPUT_MODES, default="auto",
                    help="input occupancy: the frame's scan, or the scans of its route so far; auto "
                         "(default): what each checkpoint was trained on")
     p.add_argument("--json", type=Path)
@@ -180,7 +181,9 @@ def input_mode_of(args, model, where: str) -> str:
     """`--input-mode`, or with auto the input the checkpoint was trained on."""
     from occnav.perception import checkpoint_input_mode
 
-    return checkpoint_input_mode(model, where) if args.input_mode == "auto" else args.input_mode
+    if args.input_mode != "auto":
+        return args.input_mode
+    return checkpoint_input_mode(getattr(model, "checkpoint_meta", None), where)
 
 
 def torch_threads(n: int) -> None:

@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from occnav.errors import ConfigError
+from occnav.mapping import TRAINED_INPUT_MODES
 
 # The command's defaults where they differ from `TrainConfig`'s (a full run, not a test's epoch).
 # Precedence: a flag given > the --config-file's value > these > TrainConfig's defaults.
@@ -49,7 +50,7 @@ def register(subparsers) -> None:
                    help="add W x the p(obstacle) cross-entropy on voxels the input did not see (default 0)")
     p.add_argument("--hidden-pos-weight", type=float, default=None, metavar="W",
                    help="that term's weight of hidden obstacle voxels against hidden empty ones (default 1)")
-    p.add_argument("--input-mode", choices=("scan", "accumulated"), default=None,
+    p.add_argument("--input-mode", choices=TRAINED_INPUT_MODES, default=None,
                    help="the input occupancy: the frame's scan (default) or the scans of its route so far, "
                         "as a trial with map.input_mode: accumulated gives it")
     p.add_argument("--device", default=None, help="cpu (default), cuda[:N], or auto (GPU if present)")

@@ -59,7 +59,7 @@ def chain_of(frames: list[str], synthetic: bool) -> dict[str, list[str]]:
 class Accumulator:
     """Accumulated occupancy of a sequence's frames (one per sequence, cached poses)."""
 
-    def __init__(self, root, sequence: str, grid, max_frames: int | None = None):
+    def __init__(self, root, sequence: str, grid):
         self.root, self.sequence, self.grid = Path(root), sequence, grid
         seq_dir = io.sequence_dir(self.root, sequence)
         poses = io.read_poses(seq_dir / "poses.txt")
@@ -70,7 +70,6 @@ class Accumulator:
         self.heights = io.read_sensor_heights(heights) if heights.is_file() else np.zeros(len(poses))
         frames = io.list_frames(self.root, sequence, "voxels", ".bin")
         self.chains = chain_of(frames, synthetic=(seq_dir / "generation.yaml").is_file())
-        self.max_frames = max_frames
 
     def _pose(self, frame: str) -> np.ndarray:
         i = int(frame)
@@ -84,11 +83,8 @@ class Accumulator:
         g = self.grid
         v = float(g.voxel_m)
         lo = np.array([a[0] for a in g.lims], dtype=np.float64)
-        chain = self.chains[frame]
-        if self.max_frames is not None:
-            chain = chain[-self.max_frames:]
         world = []
-        for f in chain:
+        for f in self.chains[frame]:
             pts = io.read_points(io.frame_path(self.root, self.sequence, "velodyne", f, ".bin"))[:, :3]
             P = self._pose(f)
             world.append(pts.astype(np.float64) @ P[:3, :3].T + P[:3, 3])

@@ -55,11 +55,11 @@ class GridGeometry:
 class SSCDataset(Dataset):
     def __init__(self, root, split: str, grid=None, *, lims=None, sizes=None, voxel_m=None,
                  augment: bool = False, seed: int = 0, sequences=None, max_frames: int | None = None,
-                 input_mode: str = "scan", accumulate_frames: int | None = None):
+                 input_mode: str = "scan"):
         if input_mode not in INPUT_MODES:
             raise ValueError(f"input_mode must be one of {', '.join(INPUT_MODES)}, got {input_mode!r}")
         self.root = Path(root)
-        self.input_mode, self.accumulate_frames = input_mode, accumulate_frames
+        self.input_mode = input_mode
         self._accumulators: dict[str, Accumulator] = {}
         if grid is None:
             if lims is None or sizes is None:
@@ -110,7 +110,7 @@ class SSCDataset(Dataset):
         occupancy = io.read_voxel_bits(io.frame_path(self.root, seq, "voxels", frame, ".bin"), dims)
         if self.input_mode == "accumulated" and accumulate:
             if seq not in self._accumulators:
-                self._accumulators[seq] = Accumulator(self.root, seq, self.grid, self.accumulate_frames)
+                self._accumulators[seq] = Accumulator(self.root, seq, self.grid)
             occupancy = self._accumulators[seq].occupancy(frame)
         voxel_label = io.frame_path(self.root, seq, "voxels", frame, ".label")
         has_label = voxel_label.is_file()
