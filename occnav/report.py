@@ -47,7 +47,7 @@ SUMMARY_FIELDS = (
     "path_length_ci_lo_m", "path_length_ci_hi_m",
     "n_pairs", "time_ratio", "time_ratio_lo", "time_ratio_hi", "energy_ratio", "energy_ratio_lo", "energy_ratio_hi",
     "spl_energy_mean", "spl_energy_ci_lo", "spl_energy_ci_hi", "time_gap_closed", "energy_gap_closed", "n_errors",
-    "n_infrastructure_errors",
+    "n_infrastructure_errors", "n_stall_recovered",
     "n_common_pairs", "n_world_seed_pairs", "time_ratio_common", "time_ratio_common_lo", "time_ratio_common_hi",
     "energy_ratio_common", "energy_ratio_common_lo", "energy_ratio_common_hi",
 )
@@ -203,7 +203,9 @@ def summarize(rows: list[dict]) -> list[dict]:
         s = {"perception": mod, "planner": ",".join(sorted({str(r.get("planner", "")) for r in every})),
              "n": len(rs), "n_success": len(succ), "success_rate": len(succ) / len(rs) if rs else math.nan,
              "n_errors": len(every) - len(rs),
-             "n_infrastructure_errors": sum(1 for r in every if is_error(r) and error_kind(r) == "infrastructure")}
+             "n_infrastructure_errors": sum(1 for r in every if is_error(r) and error_kind(r) == "infrastructure"),
+             # trials whose planner priced driving like flying after a stall (occnav.trial.stall)
+             "n_stall_recovered": sum(1 for r in rs if (r.get("stall_recoveries") or 0) > 0)}
         for name, field in (("time", "movement_time_s"), ("energy", "energy_j"),
                             ("fly_fraction", "fly_fraction"), ("path_length", "path_length_m")):
             unit = {"time": "_s", "energy": "_j", "path_length": "_m"}.get(name, "")
@@ -325,7 +327,17 @@ def markdown_table(summary: list[dict]) -> str:
     note = ("\nMeans over successful trials ± half-width of the 95% t-interval; ratios to `none` are ratios of "
             "means over paired (world, seed) runs with 95% paired-bootstrap intervals; SPL-E = success · "
             "E_oracle / max(E, E_oracle).")
-    return "\n".join(lines) + "\n" + note + "\n" + common_pairs_note(summary) + error_note(summary)
+    return ("\n".join(lines) + "\n" + note + "\n" + common_pairs_note(summary) + recovery_note(summary)
+            + error_note(summary))
+
+
+def recovery_note(summary: list[dict]) -> str:
+    """One line under the table when a stall recovery ran in some trials (empty otherwise)."""
+    used = [f"{s['perception']} {s['n_stall_recovered']} of {s['n']}" for s in summary if s.get("n_stall_recovered")]
+    if not used:
+        return ""
+    return ("\nStall recovery (driving priced like flying once the robot stopped getting closer to the goal; "
+            f"`occnav/trial/stall.py`) ran in: {', '.join(used)} trials.\n")
 
 
 def error_note(summary: list[dict]) -> str:

@@ -40,7 +40,9 @@ def test_rows_run_before_persistence_existed_keep_their_keys():
     old = next(r for r in rows if r["perception"] == "none")
     trial = load_experiment(root / "experiments/table3.yaml").trial
     assert trial.prediction_persistence == 2
-    assert config_hash(dataclasses.replace(trial, prediction_persistence=1), None, None) == old["config_hash"]
+    # ... and before the stall recovery (off = as before)
+    before = dataclasses.replace(trial, prediction_persistence=1, stall_recovery_s=None)
+    assert config_hash(before, None, None) == old["config_hash"]
     assert config_hash(trial, None, None) != old["config_hash"]
 
 
@@ -63,3 +65,13 @@ def test_the_input_a_network_gets_is_in_its_key(tmp_path):
     sco = module_fingerprint("sconet", None)          # the shipped SCONet: trained on scans
     assert "input_mode" not in sco
     assert config_hash(auto, None, sco) == config_hash(scan, None, sco)
+
+
+def test_stall_recovery_is_in_the_key_only_when_on():
+    import dataclasses
+
+    off = TrialConfig(stall_recovery_s=None)
+    assert config_hash(off, None, None) == config_hash(dataclasses.replace(off, stall_progress_m=2.0), None, None)
+    on = dataclasses.replace(off, stall_recovery_s=30.0)
+    assert config_hash(on, None, None) != config_hash(off, None, None)
+    assert config_hash(on, None, None) != config_hash(dataclasses.replace(on, stall_progress_m=2.0), None, None)

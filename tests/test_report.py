@@ -93,3 +93,13 @@ def test_report_files_and_tables(bench_dir):
         rows = {r["perception"]: r for r in csv.DictReader(fh)}
     assert float(rows["oracle"]["time_mean_s"]) == pytest.approx(7.5)
     assert float(rows["occrwkv"]["time_ratio"]) == pytest.approx(0.75)
+
+
+def test_the_table_says_which_trials_ran_a_stall_recovery():
+    from occnav.report import markdown_table
+
+    rows = [dict(_row("a.yaml", s, m, True, 10, 100), stall_recoveries=int(m == "occrwkv" and s == 1))
+            for s in (0, 1) for m in ("none", "occrwkv")]
+    table = markdown_table(summarize(rows))
+    assert "ran in: occrwkv 1 of 2 trials" in table and "none 0" not in table
+    assert "Stall recovery" not in markdown_table(summarize([dict(r, stall_recoveries=0) for r in rows]))

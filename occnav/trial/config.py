@@ -68,6 +68,13 @@ class TrialConfig:
     fallback_to_observed: bool = True
     # while on such a fallback path, retry the completed map this often (not every cycle)
     fallback_retry_s: float = 3.0
+    # stall recovery (occnav/trial/stall.py): after this many sim s without coming
+    # `stall_progress_m` closer to the goal, plans price driving like flying until the robot
+    # has landed that much closer; None: off (plans always use the robot's energy model).
+    # 30 s (a quarter of the time limit, fixed before it was tried): chosen on the validation
+    # worlds against off by a rule written before the run (README)
+    stall_recovery_s: float | None = 30.0
+    stall_progress_m: float = 1.0
     latency_mode: bool = False
     robot: str | None = None             # robot YAML; None: occnav/configs/robot.yaml
     map: MapConfig = field(default_factory=MapConfig)
@@ -81,6 +88,10 @@ class TrialConfig:
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ConfigError(None, f"trial.{name}", f"must be > 0, got {getattr(self, name)!r}")
+        if self.stall_recovery_s is not None and not self.stall_recovery_s > 0:
+            raise ConfigError(None, "trial.stall_recovery_s", f"must be > 0 or null (off), got {self.stall_recovery_s!r}")
+        if not self.stall_progress_m > 0:
+            raise ConfigError(None, "trial.stall_progress_m", f"must be > 0, got {self.stall_progress_m!r}")
         if self.max_planning_failures < 1:
             raise ConfigError(None, "trial.max_planning_failures", "must be >= 1")
         # these take None for "the preset's"; 0 would silently mean the same through `or`

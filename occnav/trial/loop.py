@@ -119,6 +119,7 @@ def simulate(world, perception="none", seed: int = 0, config: TrialConfig = Tria
                 break
     finally:
         p.disconnect(client)
+    replanner.stall.close(robot.state.time_s)
     traj_a = np.asarray(traj, dtype=np.float64).reshape(-1, len(TRAJ_COLUMNS))
     row = trial_row(world=world, spec=spec, module_name=module_name, seed=seed, cfg=cfg, status=status,
                     error=error, state=robot.state, traj=traj_a, goal=goal, replanner=replanner,

@@ -9,6 +9,8 @@
   call; switching every second makes the robot dither).
 - From where: a new path that turns away from the robot's motion starts at its braking point;
   a start inside the inflated margin plans from the nearest valid point (escape).
+- Stall recovery (`occnav.trial.stall`): after `stall_recovery_s` without getting closer to the
+  goal, plans price driving like flying until the robot has landed closer.
 - Fallback: when the completed map has no path but the observed map (no predictions) has one,
   the robot follows that path, validated against the observed map only, so that new predictions
   do not invalidate it each cycle; the completed map is tried again every `fallback_retry_s`.
@@ -23,6 +25,7 @@ import numpy as np
 
 from occnav.robot import AIRBORNE
 from occnav.trial.sensing import EPS_S
+from occnav.trial.stall import StallWatch, recovery_costs
 from planners import (InflatedGrid, PlanRequest, PlanResult, blocked_mask, fence, first_invalid_segment,
                       path_is_valid, plan, remaining_energy)
 
@@ -49,7 +52,9 @@ class Replanner:
         self.cfg, self.robot_cfg, self.map, self.log = cfg, robot_cfg, vmap, log
         self.goal = tuple(float(v) for v in goal)
         self.seed = int(seed)
-        self.costs, self.limits = robot_cfg.planner_costs(), robot_cfg.planner_limits()
+        self.base_costs, self.limits = robot_cfg.planner_costs(), robot_cfg.planner_limits()
+        self.costs = self.base_costs    # what plans optimise: the base costs, or a recovery's
+        self.stall = StallWatch(goal, cfg.stall_recovery_s, cfg.stall_progress_m)
         self.completed, self.observed = _PlannerMap(True), _PlannerMap(False)
         self.path: PlanResult | None = None
         self.path_t0 = 0.0
@@ -91,6 +96,14 @@ class Replanner:
             self.pending = None
         s = robot.state
         mode = "fly" if s.mode in AIRBORNE else "drive"
+        change = self.stall.update(t, s.position, mode == "drive")
+        if change is not None:
+            self.costs = recovery_costs(self.base_costs) if change else self.base_costs
+            if change:
+                self.next_plan_s = t     # plan at once at the recovery's prices
+            if self.log is not None:
+                self.log(f"t={t:.2f} stall recovery {'starts' if change else 'ends'} at "
+                         f"pos={np.round(s.position, 2).tolist()}")
         fresh = False
         if self.map_dirty:
             t0 = time.perf_counter()

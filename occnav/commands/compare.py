@@ -1,0 +1,36 @@
+"""`occnav compare BASE NEW`: the same trials before and after a change, row by row."""
+from __future__ import annotations
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("compare", help="compare two runs of the same trials row by row (what a change did)")
+    p.add_argument("base", help="the run before the change: a benchmark directory or its trials.jsonl")
+    p.add_argument("new", help="the run after it")
+    p.set_defaults(func=run)
+
+
+def _rows_path(arg: str):
+    from pathlib import Path
+
+    from occnav.errors import ConfigError
+
+    path = Path(arg)
+    if path.is_dir():
+        path = path / "trials.jsonl"
+    if not path.is_file():
+        raise ConfigError(str(path), None, "no such file (a benchmark directory or its trials.jsonl)")
+    return path
+
+
+def run(args) -> int:
+    from occnav.compare import compare_rows, format_comparison
+    from occnav.errors import ConfigError
+    from occnav.report import load_rows_or_fail
+
+    base, new = (load_rows_or_fail(_rows_path(a)) for a in (args.base, args.new))
+    summary, only_base, only_new = compare_rows(base, new)
+    if not summary:
+        raise ConfigError(str(_rows_path(args.new)), None,
+                          "no (world, seed, perception) in common with the base run: not the same trials")
+    print(format_comparison(summary, only_base, only_new), end="")
+    return 0
