@@ -35,9 +35,6 @@ trial:
   max_planning_failures: 5
   planner_time_budget_s: 30.0   # a safety net only: plans are bounded by iterations (row: planner_deadline_hits)
   unknown_policy: optimistic
-  # the curve in the README was run before the stall recovery existed (session 10): off here keeps
-  # its rows reproducible; set 30.0 (the benchmark's default now) to rerun it as make run runs
-  stall_recovery_s: null
   map:
     prediction_policy: window  # replace inside the perceived footprint (see occnav/mapping.py)
     observed_wins: true
