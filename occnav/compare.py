@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from occnav.report import ORDER, is_error, paired_ratio
+from occnav.report import _ci, _module_order, is_error, paired_ratio
 
 # fields that do not describe a trial's outcome: wall-clock measurements and bookkeeping
 _NOT_OUTCOME = ("key", "config_hash", "checkpoint", "wall_time_s", "plan_latency_mean_s", "plan_latency_max_s",
@@ -63,8 +63,7 @@ def compare_rows(base: list[dict], new: list[dict]) -> tuple[list[dict], list[tu
     b = {_key(r): r for r in base if not is_error(r)}
     n = {_key(r): r for r in new if not is_error(r)}
     common = [k for k in b if k in n]
-    mods = {k[2] for k in common}
-    order = [m for m in ORDER if m in mods] + sorted(mods - set(ORDER))
+    order = _module_order(k[2] for k in common)
     out = [_summary(m, [(b[k], n[k]) for k in common if k[2] == m]) for m in order]
     if len(order) > 1:
         out.append(_summary("all", [(b[k], n[k]) for k in common]))
@@ -73,10 +72,7 @@ def compare_rows(base: list[dict], new: list[dict]) -> tuple[list[dict], list[tu
 
 def format_comparison(summary: list[dict], only_base=(), only_new=()) -> str:
     def ci(s, name):
-        r, lo, hi = s[f"{name}_ratio"], s[f"{name}_ratio_lo"], s[f"{name}_ratio_hi"]
-        if not math.isfinite(r):
-            return "–"
-        return f"{r:.3f} [{lo:.3f}, {hi:.3f}]" if math.isfinite(lo) else f"{r:.3f}"
+        return _ci(s[f"{name}_ratio"], s[f"{name}_ratio_lo"], s[f"{name}_ratio_hi"], 3)
 
     head = ("module", "rows", "failures base -> new", "changed", "both ok", "time new/base", "energy new/base",
             "geo-mean time", "geo-mean energy")

@@ -27,10 +27,10 @@ def run(args) -> int:
     from occnav.errors import ConfigError
     from occnav.report import load_rows_or_fail
 
-    base, new = (load_rows_or_fail(_rows_path(a)) for a in (args.base, args.new))
-    summary, only_base, only_new = compare_rows(base, new)
+    base_path, new_path = _rows_path(args.base), _rows_path(args.new)
+    summary, only_base, only_new = compare_rows(load_rows_or_fail(base_path), load_rows_or_fail(new_path))
     if not summary:
-        raise ConfigError(str(_rows_path(args.new)), None,
+        raise ConfigError(str(new_path), None,
                           "no (world, seed, perception) in common with the base run: not the same trials")
     print(format_comparison(summary, only_base, only_new), end="")
     return 0

@@ -69,7 +69,7 @@ class TrialConfig:
     # while on such a fallback path, retry the completed map this often (not every cycle)
     fallback_retry_s: float = 3.0
     # stall recovery (occnav/trial/stall.py): after this many sim s without coming
-    # `stall_progress_m` closer to the goal, plans price driving like flying until the robot
+    # `stall_progress_m` closer to the goal, plans price driving at 0.9x flying until the robot
     # has landed that much closer; None: off (plans always use the robot's energy model).
     # 30 s (a quarter of the time limit, fixed before it was tried): chosen on the validation
     # worlds against off by a rule written before the run (README)

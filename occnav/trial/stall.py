@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+from occnav.trial.sensing import EPS_S
 from planners import ModeCosts
 
 
@@ -55,7 +56,7 @@ class StallWatch:
         if self.stall_s is None:
             return None
         if not self.recovering:
-            if t - self.best_t >= self.stall_s - 1e-9:
+            if t - self.best_t >= self.stall_s - EPS_S:
                 self.recovering, self.start_m, self._since = True, d, t
                 self.recoveries += 1
                 return True
