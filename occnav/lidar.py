@@ -7,6 +7,10 @@ never rolls or pitches, so it is gravity-aligned, x along the heading). `Scan.po
 Each ray starts at the minimum range, so the robot's own body (inside that radius) is
 never hit; ids in `exclude_ids` are filtered as well, as neither hits nor misses.
 
+`scan(..., intensity=False)` leaves the intensity column NaN and skips reading the hit normals
+from pybullet's results: a trial's 10 Hz mapping scans feed only the map, which reads the
+points' xyz, and the normals' parsing and the intensity model are ~10 % of a scan's time.
+
 Intensity model (documented, not physical calibration): a Lambertian return attenuated with
 range, `intensity = |cos(incidence)| * exp(-ATTENUATION_PER_M * range_m)`, in [0, 1]; the
 incidence angle is between the ray and the hit surface's normal.
@@ -17,6 +21,7 @@ speeds a batch 1.3-1.8x with 2 threads (use 1 inside a process pool).
 """
 from __future__ import annotations
 
+import gc
 import math
 from dataclasses import dataclass, field, replace
 from itertools import chain
@@ -136,7 +141,7 @@ class Lidar:
         return self._aabb
 
     def scan(self, client_id: int, sensor_pose_4x4: np.ndarray, rng: np.random.Generator,
-             body_class: dict[int, int], exclude_ids=()) -> Scan:
+             body_class: dict[int, int], exclude_ids=(), intensity: bool = True) -> Scan:
         cfg = self.config
         T = np.asarray(sensor_pose_4x4, dtype=np.float64)
         dirs_w = rotate_rows(self.directions, T)
@@ -152,10 +157,9 @@ class Lidar:
         cast = far_m > cfg.min_range_m
         ids = np.full(len(dirs_w), -1, dtype=np.int64)
         fracs = np.ones(len(dirs_w))
-        normals = np.zeros((len(dirs_w), 3))
         starts = origin + dirs_w[cast] * cfg.min_range_m
         ends = origin + dirs_w[cast] * far_m[cast, None]
-        ids[cast], fracs[cast], normals[cast] = cast_rays(client_id, starts, ends, cfg.num_threads)
+        ids[cast], fracs[cast], cast_normals = cast_rays(client_id, starts, ends, cfg.num_threads, intensity)
         ranges = cfg.min_range_m + fracs * (far_m - cfg.min_range_m)
 
         hit = ids >= 0
@@ -169,9 +173,14 @@ class Lidar:
         if cfg.range_noise_std_m > 0:
             r = np.clip(r + rng.normal(0.0, cfg.range_noise_std_m, size=r.shape), cfg.min_range_m, cfg.max_range_m)
         d = self.directions[keep_hit]
-        cos_inc = np.abs(row_dot(dirs_w[keep_hit], normals[keep_hit]))
-        intensity = np.clip(cos_inc, 0.0, 1.0) * libm(math.exp, -ATTENUATION_PER_M * r)
-        points = np.concatenate([d * r[:, None], intensity[:, None]], axis=1).astype(np.float32)
+        if intensity:
+            normals = np.zeros((len(dirs_w), 3))
+            normals[cast] = cast_normals
+            cos_inc = np.abs(row_dot(dirs_w[keep_hit], normals[keep_hit]))
+            value = np.clip(cos_inc, 0.0, 1.0) * libm(math.exp, -ATTENUATION_PER_M * r)
+        else:
+            value = np.full(len(r), np.nan)
+        points = np.concatenate([d * r[:, None], value[:, None]], axis=1).astype(np.float32)
 
         hit_ids = ids[keep_hit]
         labels = _class_lut(body_class, hit_ids)
@@ -180,12 +189,30 @@ class Lidar:
                     max_range_m=cfg.max_range_m, body_ids=hit_ids.astype(np.int32))
 
 
-def cast_rays(client_id: int, starts: np.ndarray, ends: np.ndarray, num_threads: int = 2):
-    """rayTestBatch in chunks; returns body ids [R] (-1 = miss), hit fractions [R], world normals [R, 3]."""
+def cast_rays(client_id: int, starts: np.ndarray, ends: np.ndarray, num_threads: int = 2,
+              with_normals: bool = True):
+    """rayTestBatch in chunks; returns body ids [R] (-1 = miss), hit fractions [R], world
+    normals [R, 3] (None without `with_normals`)."""
     n = len(starts)
     ids = np.empty(n, dtype=np.int64)
     fracs = np.empty(n, dtype=np.float64)
-    normals = np.empty((n, 3), dtype=np.float64)
+    normals = np.empty((n, 3), dtype=np.float64) if with_normals else None
+    # pybullet answers with a few Python tuples per ray, ~30k tracked allocations a scan that
+    # set off dozens of garbage collections over the process's ~200k objects (torch's among
+    # them); none can free anything here, so the collector waits until the results are parsed
+    # (10-15 % of a mapping scan's time)
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        _cast_chunks(client_id, starts, ends, num_threads, ids, fracs, normals)
+    finally:
+        if was_enabled:
+            gc.enable()
+    return ids, fracs, normals
+
+
+def _cast_chunks(client_id, starts, ends, num_threads, ids, fracs, normals) -> None:
+    n = len(starts)
     for lo in range(0, n, MAX_RAYS_PER_BATCH):
         hi = min(lo + MAX_RAYS_PER_BATCH, n)
         res = p.rayTestBatch(np.ascontiguousarray(starts[lo:hi]), np.ascontiguousarray(ends[lo:hi]),
@@ -196,8 +223,8 @@ def cast_rays(client_id: int, starts: np.ndarray, ends: np.ndarray, num_threads:
         m = hi - lo
         ids[lo:hi] = np.fromiter(map(_ID, res), np.int64, m)
         fracs[lo:hi] = np.fromiter(map(_FRAC, res), np.float64, m)
-        normals[lo:hi] = np.fromiter(chain.from_iterable(map(_NORMAL, res)), np.float64, 3 * m).reshape(m, 3)
-    return ids, fracs, normals
+        if normals is not None:
+            normals[lo:hi] = np.fromiter(chain.from_iterable(map(_NORMAL, res)), np.float64, 3 * m).reshape(m, 3)
 
 
 def _class_lut(body_class: dict[int, int], ids: np.ndarray) -> np.ndarray:

@@ -67,14 +67,16 @@ def record_fusion_threshold(name: str, row: dict, chosen_on: str) -> None:
 
 @dataclass
 class Completion:
-    labels: np.ndarray              # uint8 [X,Y,Z] learning ids, 0 = empty (local grid)
+    labels: np.ndarray | None       # uint8 [X,Y,Z] learning ids, 0 = empty (local grid);
+                                    # None only beside probs, for a caller that gates them
     probs: np.ndarray | None = None  # float32 [20,X,Y,Z] where the module has them
 
 
 class PerceptionModule:
     name = "base"
     grid: GridSpec = NAV_GRID
-    uses_input = True   # False: the trial need not cast a perception scan for it
+    uses_input = True   # False: it reads no points, so the trial casts no perception scan for it
+                        # and hands it the mapping scan, whose intensities are NaN (occnav.lidar)
 
     def reset(self, world_spec) -> None:
         """Called at the start of each trial with the world's spec (most modules ignore it)."""
@@ -191,6 +193,7 @@ class NetworkPerception(PerceptionModule):
         # The map only takes labels; the 20-class softmax over every voxel costs ~20-30 % of a
         # nav frame, so trials skip it unless a caller asks for probabilities.
         self.with_probs = with_probs
+        self.with_labels = True   # False (with probs): the trial's gate builds its own labels
         path = Path(checkpoint) if checkpoint else REGISTRY[name].checkpoint
         if not path.is_file():
             raise ConfigError(str(path), "checkpoint", f"no checkpoint for perception '{name}' (train one or pass --checkpoint)")
@@ -219,8 +222,9 @@ class NetworkPerception(PerceptionModule):
         import torch
 
         with torch.no_grad():
-            labels, probs = self.model.predict(points_grid, local_occupancy, with_probs=self.with_probs)
-        return Completion(labels=np.asarray(labels, dtype=np.uint8), probs=probs)
+            labels, probs = self.model.predict(points_grid, local_occupancy, with_probs=self.with_probs,
+                                               with_labels=self.with_labels or not self.with_probs)
+        return Completion(labels=None if labels is None else np.asarray(labels, dtype=np.uint8), probs=probs)
 
 
 def checkpoint_input_mode(meta: dict | None, path) -> str:

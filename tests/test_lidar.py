@@ -171,3 +171,41 @@ def test_clipping_rays_to_the_scene_box_changes_no_return(client, height_m):
     np.testing.assert_allclose(a.points[:, 3], b.points[:, 3], atol=1e-2)
     np.testing.assert_array_equal(a.miss_dirs, b.miss_dirs)
     assert len(a.points) > 1000 and len(a.miss_dirs) > 100
+
+
+def test_a_scan_without_intensity_has_the_same_returns_and_nan_intensities(client):
+    """What a trial's mapping scans skip (normals, intensity) changes no return, bit for bit."""
+    spec = generate("forest", 1)
+    built = build_world(spec, client)
+    cfg = VLP16.with_(h_res=180)
+    pose = cfg.sensor_pose(spec.start[0], spec.start[1], 0.0, 0.4)
+    lidar = Lidar(cfg)
+    a = lidar.scan(client, pose, np.random.default_rng(0), built.body_class)
+    b = lidar.scan(client, pose, np.random.default_rng(0), built.body_class, intensity=False)
+    np.testing.assert_array_equal(a.points[:, :3], b.points[:, :3])
+    np.testing.assert_array_equal(a.labels, b.labels)
+    np.testing.assert_array_equal(a.body_ids, b.body_ids)
+    np.testing.assert_array_equal(a.miss_dirs, b.miss_dirs)
+    assert len(a.points) > 500 and np.isfinite(a.points[:, 3]).all() and np.isnan(b.points[:, 3]).all()
+
+
+def test_casting_leaves_the_garbage_collector_as_it_found_it(client):
+    import gc
+
+    from occnav.lidar import cast_rays
+
+    build_world(world([wall(5.0)]), client)
+    starts = np.array([[0.0, y, 1.0] for y in np.linspace(-2, 2, 9)])
+    ends = starts + [10.0, 0.0, 0.0]
+    assert gc.isenabled()
+    ids, fracs, normals = cast_rays(client, starts, ends, 1)
+    assert gc.isenabled() and (ids >= 0).all()
+    np.testing.assert_allclose(starts[:, 0] + 10.0 * fracs, 4.9, atol=1e-3)
+    np.testing.assert_allclose(normals, [[-1.0, 0.0, 0.0]] * len(ids), atol=1e-6)
+    assert cast_rays(client, starts, ends, 1, with_normals=False)[2] is None
+    gc.disable()
+    try:
+        cast_rays(client, starts, ends, 1)
+        assert not gc.isenabled()       # a caller's own choice stays
+    finally:
+        gc.enable()

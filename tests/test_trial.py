@@ -158,3 +158,52 @@ def test_a_turning_replan_starts_from_the_braking_point():
     assert out.times_s[1] == pytest.approx(1.0) and len(out.modes) == len(out.waypoints) - 1
     ahead = plan(request((0, 0, 0), "drive", goal=(3.0, 0.0, 0.0)), grid=g)  # straight on: unchanged
     assert _brake_first(ahead, request, g, state, "drive", rc, 30.0) is ahead
+
+
+def test_a_gated_network_skips_the_argmax_and_a_reused_one_gets_it_back(worlds, tmp_path):
+    """The gate rebuilds labels from the probabilities, so a gated trial asks the network for
+    none; a worker reuses its modules, so the next, ungated trial must get labels again."""
+    import occrwkv
+    from occnav.perception import make_module
+    from occnav.trial.perceiving import Perceiving, gate
+
+    model = occrwkv.build("sconet", "tiny")
+    ckpt = tmp_path / "sconet_tiny.pt"
+    occrwkv.save_checkpoint(model, ckpt)
+    module = make_module("sconet", str(ckpt))
+    rng = np.random.default_rng(0)
+    occ = rng.random(module.grid.dims) < 0.1
+    pts = np.concatenate([rng.uniform(0, 6, (200, 3)), rng.random((200, 1))], 1).astype(np.float32)
+    gated = TrialConfig(**{**TINY.__dict__, "prediction_min_confidence": 0.3})
+    Perceiving(module, gated, (0, 0))
+    fast = module.complete(None, occ, pts, None)
+    assert fast.labels is None and fast.probs is not None
+    Perceiving(module, TINY, (0, 0))                    # ungated (threshold 0): labels again
+    full = module.complete(None, occ, pts, None)
+    assert full.labels is not None and full.labels.shape == module.grid.dims
+    np.testing.assert_array_equal(fast.probs, full.probs)
+    np.testing.assert_array_equal(gate(fast, 0.3), gate(full, 0.3))
+    assert gate(full, 0.0) is full.labels
+
+
+@pytest.mark.parametrize("map_scan", [False, True])
+def test_a_module_that_reads_its_input_gets_intensities(worlds, map_scan):
+    """Mapping scans skip the intensity model (the map reads xyz only), so a module reading
+    the mapping scan (`perception_uses_map_scan`) must still be handed real intensities."""
+    from occnav.perception import Completion, PerceptionModule
+
+    class Recorder(PerceptionModule):
+        name = "recorder"
+
+        def __init__(self):
+            self.intensities = []
+
+        def complete(self, scan, local_occupancy, points_grid, pose):
+            self.intensities.append(points_grid[:, 3].copy())
+            return Completion(labels=np.zeros(self.grid.dims, np.uint8))
+
+    module = Recorder()
+    cfg = TrialConfig(**{**TINY.__dict__, "perception_uses_map_scan": map_scan, "time_limit_s": 3.0})
+    run_trial(str(worlds / "empty.yaml"), module, 0, cfg)
+    values = np.concatenate(module.intensities)
+    assert len(module.intensities) >= 2 and len(values) > 100 and np.isfinite(values).all()

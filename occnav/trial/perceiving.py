@@ -40,12 +40,11 @@ def gate(completion, threshold: float, free_classes=()) -> np.ndarray:
     obstacle class; all others empty. No probabilities or no threshold: the labels as they are."""
     from occrwkv.fusion import obstacle_classes, obstacle_probability
 
-    labels = completion.labels
     if threshold <= 0 or completion.probs is None:
-        return labels
+        return completion.labels
     probs = np.asarray(completion.probs)
     keep = np.nonzero(obstacle_probability(probs, free_classes) >= threshold)
-    out = np.zeros(labels.shape, dtype=np.uint8)
+    out = np.zeros(probs.shape[1:], dtype=np.uint8)
     if len(keep[0]):
         ids = obstacle_classes(probs.shape[0], free_classes)
         out[keep] = ids[np.argmax(probs[(ids[:, None],) + tuple(k[None, :] for k in keep)], axis=0)]
@@ -61,8 +60,11 @@ class Perceiving:
         # "auto": the input the module's checkpoint was trained on (occnav.mapping.local_input)
         self.input_mode = (cfg.map.input_mode if cfg.map.input_mode != "auto"
                            else getattr(module, "input_mode", "scan"))
-        if self.threshold > 0 and hasattr(module, "with_probs"):
+        gating = self.threshold > 0 and hasattr(module, "with_probs")
+        if gating:
             module.with_probs = True   # the gate needs the softmax the map alone would skip
+        if hasattr(module, "with_labels"):  # set each trial: a worker reuses its modules
+            module.with_labels = not gating  # the gate rebuilds labels from the probabilities
         self.next_s = 0.0
         self.latencies_s: list[float] = []
         self.pending = None        # latency mode: (apply_at_s, labels, grid pose)

@@ -24,6 +24,9 @@ class Sensing:
         d = self.perception_lidar.directions
         self.perception_lidar.directions = d[d[:, 0] >= -1e-9]
         self.map = VoxelMap(spec.bounds, cfg.map)
+        # the map reads only xyz; a module reads a mapping scan's intensity only when it takes
+        # the mapping scan as its input (modules with `uses_input = False` read no points)
+        self.map_scan_intensity = bool(cfg.perception_uses_map_scan)
         self.scan = None          # the latest mapping scan
         self.next_scan_s = 0.0
         self.wall_s = defaultdict(float)   # wall time by stage, for profiles only
@@ -34,7 +37,8 @@ class Sensing:
             return False
         t0 = time.perf_counter()
         self.scan = self.lidar.scan(self.client, robot.sensor_pose(self.lidar.config), self.rng,
-                                    self.body_class, exclude_ids=self.exclude)
+                                    self.body_class, exclude_ids=self.exclude,
+                                    intensity=self.map_scan_intensity)
         t1 = time.perf_counter()
         self.map.update(self.scan)
         self.wall_s["lidar"] += t1 - t0

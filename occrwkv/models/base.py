@@ -64,15 +64,17 @@ class SSCModel(nn.Module):
         return {"points": torch.from_numpy(p5).to(dev),
                 "occupancy": torch.from_numpy(occ.astype(np.float32))[None].to(dev)}
 
-    def predict(self, points: np.ndarray, occupancy: np.ndarray,
-                with_probs: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    def predict(self, points: np.ndarray, occupancy: np.ndarray, with_probs: bool = True,
+                with_labels: bool = True) -> tuple[np.ndarray | None, np.ndarray | None]:
         """points [N, 4] (grid frame: x, y, z, intensity), occupancy bool [X, Y, Z]
         -> (labels uint8 [X, Y, Z], probs float32 [20, X, Y, Z] or None).
 
         Labels are the argmax of the logits (first class on exact ties). `with_probs=False`
         skips the softmax over the ~5 M logits (about a fifth of a nav frame on the CPU) and
-        returns None in its place. `probs` may be a strided view (no copy);
-        np.ascontiguousarray it if you need C order."""
+        returns None in its place; `with_labels=False` skips the argmax (a caller that builds
+        its own labels from the probabilities, as the trial's confidence gate does) and returns
+        None in its place. `probs` may be a strided view (no copy); np.ascontiguousarray it if
+        you need C order."""
         was_training = self.training
         if was_training:  # Module.train() walks every submodule: ~2 ms each way for OccRWKV
             self.eval()
@@ -80,22 +82,24 @@ class SSCModel(nn.Module):
             # inference_mode: nothing of a predict outlives it (rulebooks are per call)
             with torch.inference_mode():
                 logits = self(self.make_batch(points, occupancy))["logits"][0]
-                return self._postprocess(logits, with_probs)
+                return self._postprocess(logits, with_probs, with_labels)
         finally:
             if was_training:
                 self.train()
 
     @staticmethod
-    def _postprocess(logits: torch.Tensor, with_probs: bool) -> tuple[np.ndarray, np.ndarray | None]:
+    def _postprocess(logits: torch.Tensor, with_probs: bool,
+                     with_labels: bool = True) -> tuple[np.ndarray | None, np.ndarray | None]:
         # Work in the logits' memory order (the heads emit (class, z, y, x) or (class, z, x, y)):
         # reductions over the strided [20, X, Y, Z] view are ~5x slower on the CPU.
         order = sorted(range(1, 4), key=lambda d: -logits.stride(d))
         raw = logits.float().permute(0, *order)
         back = [0] + [1 + order.index(d) for d in range(1, 4)]
-        labels = first_argmax(raw.reshape(raw.shape[0], -1)).view(raw.shape[1:])
-        labels = labels.permute(*[b - 1 for b in back[1:]]).contiguous()
-        probs = None
+        labels = probs = None
+        if with_labels:
+            labels = first_argmax(raw.reshape(raw.shape[0], -1)).view(raw.shape[1:])
+            labels = labels.permute(*[b - 1 for b in back[1:]]).contiguous().cpu().numpy()
         if with_probs:
             # one fused pass; softmax over the outer (class) axis of a contiguous block
             probs = torch.softmax(raw, dim=0).permute(*back).cpu().numpy()
-        return labels.cpu().numpy(), probs
+        return labels, probs
