@@ -16,4 +16,7 @@ def test_gpu_check_runs_on_the_cpu_with_the_tiny_config(tmp_path):
     res = json.loads(out.read_text())
     assert res["paper"]["fps"] > 0 and res["train"]["loss_finite"]
     assert [n["model"] for n in res["nav"]] == ["occrwkv", "sconet"]
-    assert "FPS" in r.stdout
+    assert "FPS" in r.stdout and "sparse conv" in r.stdout
+    sparse = res["sparse"]
+    if sparse["spconv"]:          # the test extra installs spconv's CPU build: both backends agree
+        assert sparse["max_abs_prob_diff"] < 1e-4 and sparse["labels_equal_fraction"] > 0.999

@@ -147,3 +147,57 @@ def test_no_grad_chunked_im2col_equals_the_whole_matrix(monkeypatch):
     with torch.no_grad():
         chunked = conv(st).features
     assert st.num_active > 64 and torch.equal(chunked, whole)
+
+
+# ---- the spconv backend (CUDA's default when spconv is installed) ------------------------
+
+def test_the_spconv_backend_computes_the_same_convolution():
+    """On the CPU spconv runs forward only, which is enough to pin down its weight layout,
+    kernel orientation and site order against this module's kernels."""
+    pytest.importorskip("spconv.pytorch")
+    from occrwkv.ops.sparse import sparse_backend
+
+    st = random_sparse(3, B=2, shape=(9, 8, 6), C=5, density=0.35, dtype=torch.float32)
+    conv = SubMConv3d(5, 7, 3, bias=True, indice_key="k")
+    keys = set(conv.state_dict())
+    with torch.no_grad():
+        with sparse_backend("torch"):
+            ours = conv(st).features
+        with sparse_backend("spconv"):
+            theirs = conv(st).features
+            again = conv(st.replace_feature(2 * st.features)).features   # spconv's cached rulebook
+    assert ("spconv",) in st.indice_dict and ("k", 3) in st.indice_dict
+    torch.testing.assert_close(theirs, ours, atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(again, 2 * ours - conv.bias, atol=2e-5, rtol=1e-5)
+    assert set(conv.state_dict()) == keys          # checkpoints do not depend on the backend
+
+
+def test_auto_never_hands_cpu_tensors_to_spconv(monkeypatch):
+    import occrwkv.ops.sparse as sparse
+
+    def boom():
+        raise AssertionError("spconv was consulted for a CPU tensor")
+
+    monkeypatch.setattr(sparse, "_spconv", boom)
+    monkeypatch.delenv(sparse.BACKEND_ENV, raising=False)
+    st = random_sparse(4, dtype=torch.float32)
+    conv = SubMConv3d(3, 4, 3)
+    torch.testing.assert_close(conv(st).features, dense_masked(st.features, st.coords, st.spatial_shape, 2,
+                                                               conv.weight, None), atol=1e-5, rtol=1e-5)
+
+
+def test_asking_for_spconv_without_it_or_a_bad_backend_is_one_clear_error(monkeypatch):
+    import occrwkv.ops.sparse as sparse
+
+    monkeypatch.setattr(sparse, "_spconv", lambda: None)
+    conv, st = SubMConv3d(3, 4, 3), random_sparse(5, dtype=torch.float32)
+    with sparse.sparse_backend("spconv"), pytest.raises(RuntimeError, match="spconv is not installed"):
+        conv(st)
+    with pytest.raises(ValueError, match="must be one of auto, torch, spconv"):
+        with sparse.sparse_backend("cudnn"):
+            pass
+    monkeypatch.setenv(sparse.BACKEND_ENV, "fast")
+    with pytest.raises(ValueError, match="OCCRWKV_SPARSE_BACKEND='fast'"):
+        conv(st)
+    monkeypatch.setenv(sparse.BACKEND_ENV, "torch")
+    assert conv(st).features.shape == (st.num_active, 4)

@@ -5,7 +5,11 @@ Measures, on `--device` (auto: the GPU when torch sees one):
   labels only, synchronised) and peak memory (CUDA: max allocated; CPU: peak RSS rise), against the
   paper's 22.2 FPS and 7.1 GB;
 - one training step of it at batch 1 (forward + loss + backward + Adam);
-- the `nav` OccRWKV and SCONet predict times.
+- the `nav` OccRWKV and SCONet predict times;
+- the sparse convolutions: OccRWKV's forward with spconv's kernels (the CUDA default when a CUDA
+  build of spconv is installed) against the project's own on the same input: the largest
+  probability difference, the fraction of equal labels and each one's predict time (skipped where
+  spconv cannot run on the device; on the CPU its plain build runs forward).
 `--config tiny` runs the same code on the tests' tiny grid, which the test suite does on the CPU so
 that the script cannot rot between the sessions that have a GPU.
 
@@ -109,6 +113,31 @@ def train_step_s(config: str, device: str, points: int) -> dict:
             "loss_finite": bool(torch.isfinite(total).item())}
 
 
+def sparse_backends(config: str, device: str, runs: int, points: int) -> dict:
+    import occrwkv
+    from occrwkv.ops.sparse import sparse_backend, spconv_available
+
+    if not spconv_available(cuda=device.startswith("cuda")):
+        return {"spconv": False}
+    model = occrwkv.build("occrwkv", config).to(device).eval()
+    pts, occ = synthetic_scan(model.cfg, np.random.default_rng(1), points)
+    out, probs = {"spconv": True}, {}
+    for name in ("torch", "spconv"):
+        with sparse_backend(name):
+            model.predict(pts, occ, with_probs=False)   # warm-up, and spconv's first import
+            times = []
+            for _ in range(runs):
+                _sync(device)
+                t0 = time.perf_counter()
+                _, probs[name] = model.predict(pts, occ, with_probs=True)
+                _sync(device)
+                times.append(time.perf_counter() - t0)
+        out[f"{name}_predict_s"] = statistics.median(times)
+    out["max_abs_prob_diff"] = float(np.abs(probs["torch"] - probs["spconv"]).max())
+    out["labels_equal_fraction"] = float((probs["torch"].argmax(0) == probs["spconv"].argmax(0)).mean())
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--device", default="auto", help="cpu, cuda[:N] or auto")
@@ -127,7 +156,8 @@ def main(argv=None) -> int:
     res = {"device": device, "card": card, "torch": torch.__version__,
            "paper": predict_figures("occrwkv", args.config, device, args.runs, 60000 if big else 2000),
            "train": train_step_s(args.config, device, 60000 if big else 2000),
-           "nav": [predict_figures(m, nav, device, args.runs, 12000 if big else 2000) for m in ("occrwkv", "sconet")]}
+           "nav": [predict_figures(m, nav, device, args.runs, 12000 if big else 2000) for m in ("occrwkv", "sconet")],
+           "sparse": sparse_backends(args.config, device, max(2, args.runs // 2), 60000 if big else 2000)}
     p = res["paper"]
     print(f"{card} ({device}), torch {torch.__version__}")
     print(f"occrwkv {args.config}: {p['fps']:.1f} FPS ({p['predict_s'] * 1e3:.0f} ms), peak {p['peak_mb'] / 1024:.2f} GB"
@@ -136,6 +166,13 @@ def main(argv=None) -> int:
           f"peak {res['train']['train_peak_mb'] / 1024:.2f} GB, loss finite: {res['train']['loss_finite']}")
     for n in res["nav"]:
         print(f"{n['model']} {n['config']}: {n['fps']:.1f} FPS ({n['predict_s'] * 1e3:.1f} ms)")
+    sp = res["sparse"]
+    if sp["spconv"]:
+        print(f"sparse conv ({args.config}), spconv against the project's kernels: max |dp| {sp['max_abs_prob_diff']:.2e}, "
+              f"labels equal {100 * sp['labels_equal_fraction']:.3f} %, predict {sp['spconv_predict_s'] * 1e3:.1f} ms "
+              f"against {sp['torch_predict_s'] * 1e3:.1f} ms")
+    else:
+        print(f"sparse conv: spconv cannot run on {device} here (not installed, or a CPU-only build): the project's kernels")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(res, indent=2) + "\n")

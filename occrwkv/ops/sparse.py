@@ -27,14 +27,23 @@ Compute, chosen per call by memory (``IM2COL_BYTES``):
   ``index_add_`` into the output (memory O(N * C), a Python loop over the 27 offsets only).
 Both are plain autograd ops, so gradients w.r.t. features and weights are exact.
 
-BatchNorm over active sites only is ``nn.BatchNorm1d`` on ``st.features``.  spconv is not
-used even when installed: this implementation also runs on CUDA tensors.
+BatchNorm over active sites only is ``nn.BatchNorm1d`` on ``st.features``.
+
+Backend (``OCCRWKV_SPARSE_BACKEND`` or :func:`sparse_backend`): ``auto`` (the default) hands the
+k > 1 convolutions of CUDA tensors to spconv's ``SubMConv3d`` when spconv is installed (its
+CUDA kernels train and are faster than the gather + GEMM above) and keeps this module's own on the
+CPU, so CPU results never depend on what is installed; ``torch`` never uses spconv; ``spconv``
+always does (on the CPU only forward: for checking that both compute the same convolution).
+The weights stay this module's ([out, in, k, k, k]); spconv gets them as [out, k, k, k, in] per
+call, so checkpoints are the same whichever backend ran.
 """
 
 from __future__ import annotations
 
 import functools
 import math
+import os
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import torch
@@ -42,7 +51,66 @@ import torch.nn.functional as F
 from torch import nn
 
 __all__ = ["SparseTensor", "Rulebook", "build_rulebook", "SubMConv3d", "IM2COL_BYTES", "DENSE_TABLE_ENTRIES",
-           "CHUNK_BYTES"]
+           "CHUNK_BYTES", "BACKENDS", "sparse_backend", "spconv_available"]
+
+BACKENDS = ("auto", "torch", "spconv")
+BACKEND_ENV = "OCCRWKV_SPARSE_BACKEND"
+_backend: str | None = None   # None: the environment's (read on first use), else set by sparse_backend
+
+
+def _current_backend() -> str:
+    name = _backend if _backend is not None else os.environ.get(BACKEND_ENV, "auto")
+    if name not in BACKENDS:
+        raise ValueError(f"{BACKEND_ENV}={name!r}: must be one of {', '.join(BACKENDS)}")
+    return name
+
+
+@contextmanager
+def sparse_backend(name: str):
+    """Run the block with the given backend (see the module doc), then restore the previous one."""
+    global _backend
+    if name not in BACKENDS:
+        raise ValueError(f"sparse backend {name!r}: must be one of {', '.join(BACKENDS)}")
+    previous, _backend = _backend, name
+    try:
+        yield
+    finally:
+        _backend = previous
+
+
+@functools.cache
+def _spconv():
+    """spconv.pytorch, or None when it is not installed (imported once, only when asked)."""
+    try:
+        import spconv.pytorch as spt
+    except ImportError:
+        return None
+    return spt
+
+
+def spconv_available(cuda: bool = False) -> bool:
+    """spconv is installed (`cuda`: and built with CUDA; PyPI's plain `spconv` is CPU-only,
+    `spconv-cu12x` and the like are not)."""
+    if _spconv() is None:
+        return False
+    if not cuda:
+        return True
+    from spconv.cppconstants import CPU_ONLY_BUILD
+
+    return not CPU_ONLY_BUILD
+
+
+def _wants_spconv(feats: torch.Tensor) -> bool:
+    name = _current_backend()
+    if name == "torch" or (name == "auto" and not feats.is_cuda):
+        return False
+    if spconv_available(cuda=feats.is_cuda):
+        return True
+    if name == "auto":
+        return False
+    what = "not installed" if _spconv() is None else "a CPU-only build, and these tensors are on CUDA"
+    raise RuntimeError(f"sparse backend 'spconv' was asked for ({BACKEND_ENV} or sparse_backend), but spconv "
+                       f"is {what} (pip install spconv for the CPU, spconv-cu12x or the like for CUDA)")
 
 # Largest im2col matrix (bytes) before falling back to the per-offset loop.
 IM2COL_BYTES = 256 * 2**20
@@ -206,6 +274,8 @@ class SubMConv3d(nn.Module):
         w = self.weight.reshape(self.out_channels, self.in_channels, K)
         if self.kernel_size == 1:
             out = feats @ w[:, :, 0].t()
+        elif _wants_spconv(feats):
+            out = self._spconv_forward(st)
         else:
             rb = st.rulebook(self.kernel_size, self.indice_key)
             N = feats.shape[0]
@@ -230,6 +300,25 @@ class SubMConv3d(nn.Module):
         if self.bias is not None:
             out = out + self.bias
         return st.replace_feature(out)
+
+    def _spconv_forward(self, st: SparseTensor) -> torch.Tensor:
+        """[N, out] by spconv's SubMConv3d on the same sites, in the same order, with this
+        module's weight (autograd reaches it through the permuted copy)."""
+        spt = _spconv()
+        conv = self.__dict__.get("_spconv_conv")   # not a submodule: the state dict stays ours
+        if conv is None:
+            conv = spt.SubMConv3d(self.in_channels, self.out_channels, self.kernel_size,
+                                  padding=self.kernel_size // 2, bias=False, indice_key=self.indice_key)
+            self.__dict__["_spconv_conv"] = conv
+        # spconv's own rulebooks (keyed by indice_key, as ours) live beside ours, shared by
+        # every SparseTensor on this voxel set
+        cache = st.indice_dict.setdefault(("spconv",), {"pairs": {}, "indices": None})
+        if cache["indices"] is None:
+            cache["indices"] = st.coords.to(torch.int32).contiguous()
+        x = spt.SparseConvTensor(st.features.contiguous(), cache["indices"], list(st.spatial_shape),
+                                 st.batch_size, indice_dict=cache["pairs"])
+        weight = self.weight.permute(0, 2, 3, 4, 1).contiguous()
+        return torch.func.functional_call(conv, {"weight": weight}, (x,)).features
 
     def extra_repr(self) -> str:
         return (f"{self.in_channels}, {self.out_channels}, kernel_size={self.kernel_size}, "
