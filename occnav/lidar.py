@@ -9,7 +9,7 @@ never hit; ids in `exclude_ids` are filtered as well, as neither hits nor misses
 
 `scan(..., intensity=False)` leaves the intensity column NaN and skips reading the hit normals
 from pybullet's results: a trial's 10 Hz mapping scans feed only the map, which reads the
-points' xyz, and the normals' parsing and the intensity model are ~10 % of a scan's time.
+points' xyz, and the normals' parsing and the intensity model are 10-25 % of a scan's time.
 
 Intensity model (documented, not physical calibration): a Lambertian return attenuated with
 range, `intensity = |cos(incidence)| * exp(-ATTENUATION_PER_M * range_m)`, in [0, 1]; the
