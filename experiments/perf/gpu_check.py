@@ -57,6 +57,18 @@ def _peak_mb(device: str, base: float) -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 - base
 
 
+def _timed_predicts(model, pts, occ, device: str, runs: int, with_probs: bool):
+    """(median seconds of `runs` synchronised predicts, the last probabilities); the caller warms up."""
+    times, probs = [], None
+    for _ in range(runs):
+        _sync(device)
+        t0 = time.perf_counter()
+        _, probs = model.predict(pts, occ, with_probs=with_probs)
+        _sync(device)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), probs
+
+
 def predict_figures(name: str, config: str, device: str, runs: int, points: int) -> dict:
     import torch
 
@@ -67,15 +79,9 @@ def predict_figures(name: str, config: str, device: str, runs: int, points: int)
     model.predict(pts, occ, with_probs=False)   # warm-up: kernels, allocator
     _sync(device)
     base = _peak_reset(device)
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        model.predict(pts, occ, with_probs=False)
-        _sync(device)
-        times.append(time.perf_counter() - t0)
+    predict_s, _ = _timed_predicts(model, pts, occ, device, runs, with_probs=False)
     out = {"model": name, "config": config, "device": device, "points": int(len(pts)),
-           "predict_s": statistics.median(times), "fps": 1.0 / statistics.median(times),
-           "peak_mb": _peak_mb(device, base)}
+           "predict_s": predict_s, "fps": 1.0 / predict_s, "peak_mb": _peak_mb(device, base)}
     del model
     if device.startswith("cuda"):
         torch.cuda.empty_cache()
@@ -125,14 +131,7 @@ def sparse_backends(config: str, device: str, runs: int, points: int) -> dict:
     for name in ("torch", "spconv"):
         with sparse_backend(name):
             model.predict(pts, occ, with_probs=False)   # warm-up, and spconv's first import
-            times = []
-            for _ in range(runs):
-                _sync(device)
-                t0 = time.perf_counter()
-                _, probs[name] = model.predict(pts, occ, with_probs=True)
-                _sync(device)
-                times.append(time.perf_counter() - t0)
-        out[f"{name}_predict_s"] = statistics.median(times)
+            out[f"{name}_predict_s"], probs[name] = _timed_predicts(model, pts, occ, device, runs, with_probs=True)
     out["max_abs_prob_diff"] = float(np.abs(probs["torch"] - probs["spconv"]).max())
     out["labels_equal_fraction"] = float((probs["torch"].argmax(0) == probs["spconv"].argmax(0)).mean())
     return out

@@ -38,10 +38,9 @@ def confidence_threshold(module, cfg) -> float:
 def gate(completion, threshold: float, free_classes=()) -> np.ndarray:
     """uint8 labels: the voxels whose p(obstacle) reaches `threshold`, each with its most likely
     obstacle class; all others empty. No probabilities or no threshold: the labels as they are."""
-    from occrwkv.fusion import obstacle_classes, obstacle_probability
-
     if threshold <= 0 or completion.probs is None:
         return completion.labels
+    from occrwkv.fusion import obstacle_classes, obstacle_probability  # imports torch: only when gating
     probs = np.asarray(completion.probs)
     keep = np.nonzero(obstacle_probability(probs, free_classes) >= threshold)
     out = np.zeros(probs.shape[1:], dtype=np.uint8)

@@ -24,9 +24,6 @@ class Sensing:
         d = self.perception_lidar.directions
         self.perception_lidar.directions = d[d[:, 0] >= -1e-9]
         self.map = VoxelMap(spec.bounds, cfg.map)
-        # the map reads only xyz; a module reads a mapping scan's intensity only when it takes
-        # the mapping scan as its input (modules with `uses_input = False` read no points)
-        self.map_scan_intensity = bool(cfg.perception_uses_map_scan)
         self.scan = None          # the latest mapping scan
         self.next_scan_s = 0.0
         self.wall_s = defaultdict(float)   # wall time by stage, for profiles only
@@ -38,7 +35,10 @@ class Sensing:
         t0 = time.perf_counter()
         self.scan = self.lidar.scan(self.client, robot.sensor_pose(self.lidar.config), self.rng,
                                     self.body_class, exclude_ids=self.exclude,
-                                    intensity=self.map_scan_intensity)
+                                    # the map reads only xyz; intensities matter only to a module
+                                    # that takes the mapping scan as its input (uses_input = False
+                                    # modules read no points)
+                                    intensity=self.cfg.perception_uses_map_scan)
         t1 = time.perf_counter()
         self.map.update(self.scan)
         self.wall_s["lidar"] += t1 - t0
