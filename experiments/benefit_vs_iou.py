@@ -21,6 +21,9 @@ benchmark run (`--bench`: a results folder with their rows, e.g. the default `ma
     .venv/bin/python experiments/benefit_vs_iou.py results/benefit_vs_iou --data data/synth2 \\
         --networks docs/results/table2_val.json --fusion docs/results/fusion_*.json \\
         --bench results/table3 --out docs/results/benefit_vs_iou.png
+    # the same T and E without the dataset, from the counts the run above saved:
+    .venv/bin/python experiments/benefit_vs_iou.py results/benefit_vs_iou \
+        --counts docs/results/benefit_vs_iou_counts.json ...
 """
 from __future__ import annotations
 
@@ -57,6 +60,24 @@ def voxel_counts(data: Path, split: str, max_frames: int | None) -> dict:
     return n
 
 
+def counts(args) -> tuple[dict, str]:
+    """The voxel counts and where they come from: measured on `--data` (and saved beside the
+    plot), or read from `--counts`."""
+    keys = ("occ", "empty", "hidden_obs", "hidden_empty")
+    if args.counts is not None:
+        try:
+            saved = json.loads(args.counts.read_text())
+            n = {k: int(saved[k]) for k in keys}
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise SystemExit(f"{args.counts}: not a counts file of this script ({e})")
+        return n, f"{saved.get('split', '?')} of {saved.get('data', '?')} (counts from {args.counts})"
+    n = voxel_counts(args.data, args.split, args.max_frames)
+    path = args.out.with_name(args.out.stem + "_counts.json")
+    path.write_text(json.dumps({**n, "data": str(args.data), "split": args.split, "max_frames": args.max_frames},
+                               indent=1) + "\n")
+    return n, f"{args.split} of {args.data}"
+
+
 def setting(name: str) -> tuple[float, float] | None:
     """(recall, fp) of a module name on the curve: none = (0, 0), oracle = (1, 0)."""
     base, params = parse_name(name)
@@ -80,7 +101,11 @@ def ratios(rows: list[dict], module: str) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("results", type=Path, help="folder with the sweep's trials.jsonl")
-    ap.add_argument("--data", type=Path, required=True, help="dataset whose split gives T and E")
+    src = ap.add_mutually_exclusive_group(required=True)
+    src.add_argument("--data", type=Path, help="dataset whose split gives T and E (the counts are also "
+                     "written beside --out as *_counts.json)")
+    src.add_argument("--counts", type=Path, help="the *_counts.json of an earlier run: the same T and E "
+                     "without the dataset (they depend on the frames only, not on the trials)")
     ap.add_argument("--split", default="val")
     ap.add_argument("--max-frames", type=int, default=None)
     ap.add_argument("--networks", type=Path, default=None, help="occnav eval --json output (val split)")
@@ -91,7 +116,7 @@ def main() -> int:
     args = ap.parse_args()
 
     rows = load_rows(args.results / "trials.jsonl")
-    n = voxel_counts(args.data, args.split, args.max_frames)
+    n, source = counts(args)
     points = []
     for module in sorted({r["perception"] for r in rows}):
         rf = setting(module)
@@ -104,7 +129,7 @@ def main() -> int:
     points.sort(key=lambda p: (p[2][1], p[1][0]))
     nets = networks(args) if args.networks and args.bench else []
 
-    print(f"{args.split} of {args.data}: T = {n['occ']} occupied, E = {n['empty']} empty voxels above the "
+    print(f"{source}: T = {n['occ']} occupied, E = {n['empty']} empty voxels above the "
           f"ground; hidden: {n['hidden_obs']} obstacle, {n['hidden_empty']} empty")
     print("module                      SSC IoU  obstacle IoU (hidden)  time/none [95% CI]      energy/none [95% CI]    success")
     for name, (ssc, obs), _, r in points + [(a, b, None, c) for a, b, c in nets]:

@@ -210,3 +210,55 @@ def test_a_corner_at_speed_is_turned_while_slowing_not_overshot():
         q = c.step().position - p0
         off.append(abs(d[0] * q[1] - d[1] * q[0]))
     assert max(off) < 0.35                               # braking straight first: 0.44 m
+
+
+def _polyline_distance(q, wp):
+    """Horizontal distance from point q to the polyline through wp."""
+    best = math.inf
+    for a, b in zip(wp[:-1], wp[1:]):
+        ab, aq = (b - a)[:2], (q - a)[:2]
+        u = min(max(float(aq @ ab) / float(ab @ ab), 0.0), 1.0)
+        best = min(best, float(np.linalg.norm(aq - u * ab)))
+    return best
+
+
+def _reversal_then_corner(max_lag_m):
+    """The robot faces +x; the path goes back 1 m, then 3 m to the left, timed by the planner
+    (at rest at the corner) as if the robot could reverse at once: it needs ~2 s to turn in
+    place (wall-pillars:1300028 after a braking stop)."""
+    from planners.postprocess import time_parametrize
+
+    cfg = load_robot_config()
+    c = Controller(cfg, dt_s=0.05, max_lag_m=max_lag_m)
+    c.reset(position=(0.0, 0.0, 0.0), yaw=0.0)
+    wp = np.array([[0.0, 0, 0], [-1.0, 0, 0], [-1.0, 3.0, 0]])
+    w, ts, modes, _ = time_parametrize(wp, ["drive", "drive"], cfg.planner_limits())
+    c.set_path(path(w, ts, modes))
+    off, elapsed = [], []
+    for _ in range(200):
+        s = c.step()
+        off.append(_polyline_distance(s.position, wp))
+        elapsed.append(c.path_elapsed_s)
+    return c, np.array(off), np.array(elapsed)
+
+
+def test_a_lagging_robot_is_waited_for_instead_of_cutting_across_to_its_reference():
+    c_old, off_old, t_old = _reversal_then_corner(None)
+    c_new, off_new, t_new = _reversal_then_corner(0.2)
+    assert off_old.max() > 0.25             # ran after the reference across the corner (0.30 m)
+    assert off_new.max() < 0.13             # half the lag bound (0.1 m) and the stop's own error
+    np.testing.assert_allclose(c_new.state.position[:2], [-1.0, 3.0], atol=0.05)
+    assert c_new.path_done
+    np.testing.assert_allclose(t_old, 0.05 * np.arange(1, 201))   # no waits: the clock is sim time
+    assert t_new[40] < 1.0                   # the clock waited while the robot turned around
+
+
+def test_a_clock_that_never_waits_gives_the_same_trajectory_bit_for_bit():
+    runs = []
+    for lag in (None, 1e6):
+        c = Controller(load_robot_config(), dt_s=0.05, max_lag_m=lag)
+        c.reset(position=(0.0, 0.0, 0.0), yaw=0.3)
+        c.set_path(path([[0, 0, 0], [2.0, 1.0, 0], [2.0, 1.0, 1.0], [4.0, 1.0, 1.0]], [0.0, 3.0, 5.0, 7.0],
+                        ["drive", "takeoff", "fly"]))
+        runs.append(np.array([np.r_[c.step().position, c.state.yaw, c.state.total_energy_j] for _ in range(180)]))
+    assert np.array_equal(runs[0], runs[1])

@@ -13,8 +13,13 @@ Motion per mode (world frame, positions are the bottom centre of the body):
 - takeoff / fly / land: holonomic in 3D; horizontal speed within `fly_speed_mps`, vertical
   within `climb_rate_mps`, the change of the velocity vector within `fly_accel_mps2`; the
   heading turns toward the horizontal velocity within `fly_yaw_rate_rps`.
-- Path tracking: v_cmd = v_ref + feedback toward the reference position at time t, the
-  feedback min(k e, sqrt(2 a e)) so that the robot brakes in time at the end.
+- Path tracking: v_cmd = v_ref + feedback toward the reference position at the path's clock,
+  the feedback min(k e, sqrt(2 a e)) so that the robot brakes in time at the end. The path's
+  clock runs with sim time, except that with `max_lag_m` set it slows while the robot is
+  farther than half of that from the reference and stops at `max_lag_m`: a robot turning in
+  place after a reversal otherwise falls a metre behind and then drives the straight line to
+  the reference, across space the planner never checked (wall-pillars:1300028, a pole box's
+  corner cut at 1 m/s).
 Mode switches: leaving the ground (drive -> takeoff / fly) books `takeoff_j`; arriving back
 (entering land, or drive straight from flight) books `landing_j`.
 After the path ends the robot holds its last waypoint: on the ground that is `idle`
@@ -88,12 +93,14 @@ def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
 
 
 class Controller:
-    def __init__(self, config: RobotConfig, dt_s: float = 0.05):
+    def __init__(self, config: RobotConfig, dt_s: float = 0.05, max_lag_m: float | None = None):
         self.config = config
         self.energy = EnergyModel(config)
         self.dt_s = float(dt_s)
+        self.max_lag_m = max_lag_m
         self.state = RobotState()
         self._path = None
+        self._clock = self._path_start = 0.0   # the path's own time (sim s), see max_lag_m
 
     # ------------------------------------------------------------------ set-up
     def reset(self, position=(0.0, 0.0, 0.0), yaw: float = 0.0, mode: str | None = None,
@@ -120,10 +127,18 @@ class Controller:
         if unknown:
             raise ValueError(f"unknown path modes {sorted(unknown)}")
         self._path = (wp, ts + self.state.time_s, modes)
+        # the clock takes the same float steps as state.time_s, so that without waits the two
+        # stay bit-equal (and rows equal those of a controller without a clock)
+        self._clock = self._path_start = self.state.time_s
 
     @property
     def path_done(self) -> bool:
-        return self._path is None or self.state.time_s >= self._path[1][-1] - 1e-9
+        return self._path is None or self._clock >= self._path[1][-1] - 1e-9
+
+    @property
+    def path_elapsed_s(self) -> float:
+        """How far along its timing the current path is (sim s since set_path, less the waits)."""
+        return self._clock - self._path_start
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> RobotState:
@@ -132,7 +147,7 @@ class Controller:
         if self._path is None or len(self._path[0]) == 0:
             return self._hold()
         wp, ts, modes = self._path
-        t = s.time_s
+        t = self._clock
         if t >= ts[-1] - 1e-9:
             ref_pos, ref_vel = wp[-1], np.zeros(3)
             mode = modes[-1] if modes else s.mode
@@ -149,6 +164,8 @@ class Controller:
             mode = modes[i]
         self._switch_mode(mode)
         err = ref_pos - s.position
+        rate = self._clock_rate(err, s.mode) if t < ts[-1] - 1e-9 else 1.0
+        ref_vel = ref_vel * rate if rate < 1.0 else ref_vel
         v_cmd = ref_vel + self._feedback(err, s.mode)
         # brake in time for the point where this mode's run ends (a stop or a mode switch):
         # a lagging robot would otherwise overshoot it when the reference halts there
@@ -163,6 +180,7 @@ class Controller:
         else:
             v_new, yaw_new = self._fly_toward(v_cmd)
         holding = self.path_done and s.mode == "drive" and _norm(v_new) < 1e-6
+        self._clock += self.dt_s * rate
         return self._integrate(v_new, yaw_new, bucket="idle" if holding else None)
 
     def step_command(self, v_robot, yaw_rate_rps: float, fly: bool) -> RobotState:
@@ -227,6 +245,15 @@ class Controller:
             s.position[2] = 0.0
             s.velocity[2] = 0.0
         s.mode = mode
+
+    def _clock_rate(self, err: np.ndarray, mode: str) -> float:
+        """How fast the path's clock runs: 1 while the robot is within half of `max_lag_m` of
+        its reference, slowing linearly to 0 at `max_lag_m` (a clock that stops outright
+        also drops the reference's velocity, and the robot crawls after it on feedback)."""
+        if self.max_lag_m is None:
+            return 1.0
+        lag = math.hypot(err[0], err[1]) if mode == "drive" else _norm(err)
+        return min(max(2.0 - 2.0 * lag / self.max_lag_m, 0.0), 1.0)
 
     def _feedback(self, err: np.ndarray, mode: str) -> np.ndarray:
         e = err.copy()

@@ -49,6 +49,13 @@ class TrialConfig:
     # prepended): a moving robot cannot follow a path from rest at its current position, and
     # its overshoot would cross space the planner never checked
     brake_turn_deg: float = 30.0
+    # the path's clock slows while the robot is farther than half of this from its reference
+    # and stops at this lag (m; None: the reference runs on in sim time): a robot turning in
+    # place after a reversal fell 1.1 m behind and then cut straight across to the reference
+    # into a pole (wall-pillars:1300028). 2 x planning_margin_m: at a right-angle corner the
+    # straight line to a reference at most L ahead leaves the path by at most L / 2, the margin.
+    # Chosen against None on the validation worlds by a rule written before the run (README)
+    track_max_lag_m: float | None = 0.2
     escape_radius_m: float = 1.0         # start inside the inflated map: plan from the nearest valid point
     # >= robot radius + planning margin + one voxel (the inflation reach) + half a voxel diagonal:
     # a cleared disc smaller than that still lets an inflated prediction cover the goal cell
@@ -90,6 +97,8 @@ class TrialConfig:
                 raise ConfigError(None, f"trial.{name}", f"must be > 0, got {getattr(self, name)!r}")
         if self.stall_recovery_s is not None and not self.stall_recovery_s > 0:
             raise ConfigError(None, "trial.stall_recovery_s", f"must be > 0 or null (off), got {self.stall_recovery_s!r}")
+        if self.track_max_lag_m is not None and not self.track_max_lag_m > 0:
+            raise ConfigError(None, "trial.track_max_lag_m", f"must be > 0 or null (off), got {self.track_max_lag_m!r}")
         if not self.stall_progress_m > 0:
             raise ConfigError(None, "trial.stall_progress_m", f"must be > 0, got {self.stall_progress_m!r}")
         if self.max_planning_failures < 1:

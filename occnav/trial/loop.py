@@ -43,7 +43,7 @@ def _snapshot(t: float, robot, sensing, replanner) -> dict:
     m = sensing.map
     occ = m.occupied.any(axis=2)
     pred = m.predicted_obstacles().any(axis=2) & ~occ
-    path = (remaining_path(replanner.path, t - replanner.path_t0) if replanner.path is not None
+    path = (remaining_path(replanner.path, robot.controller.path_elapsed_s) if replanner.path is not None
             else np.zeros((0, 3)))
     return {"t_s": t, "position": robot.state.position.copy(), "mode": robot.state.mode,
             "occupied": np.packbits(occ), "predicted": np.packbits(pred), "shape": occ.shape,
@@ -90,6 +90,7 @@ def simulate(world, perception="none", seed: int = 0, config: TrialConfig = Tria
         ground_ids = {built.ground_id} | {b for b, o in zip(built.object_ids, spec.objects) if o.ground_like}
         robot = Robot(client, robot_cfg, cfg.control_dt_s, ground_ids=ground_ids, position=start,
                       yaw=math.atan2(goal[1] - start[1], goal[0] - start[0]))
+        robot.controller.max_lag_m = cfg.track_max_lag_m
         sensing = Sensing(spec, cfg, np.random.default_rng(seed), client, built.body_class, robot.body_id)
         perceiving = Perceiving(module, cfg, goal)
         replanner = Replanner(cfg, robot_cfg, sensing.map, goal, seed, log)

@@ -56,8 +56,7 @@ class Replanner:
         self.costs = self.base_costs    # what plans optimise: the base costs, or a recovery's
         self.stall = StallWatch(goal, cfg.stall_recovery_s, cfg.stall_progress_m)
         self.completed, self.observed = _PlannerMap(True), _PlannerMap(False)
-        self.path: PlanResult | None = None
-        self.path_t0 = 0.0
+        self.path: PlanResult | None = None   # the path the robot tracks (its clock: the controller's)
         self.on_fallback = False        # the path was planned on the observed map
         self.map_dirty = True
         self.next_plan_s = 0.0
@@ -116,10 +115,10 @@ class Replanner:
         need = periodic or (self.path is not None and robot.controller.path_done)
         invalid = False
         if self.path is not None and fresh and self.pending is None and not robot.controller.path_done:
-            invalid = not path_is_valid(self.path, self._basis().inflated, t - self.path_t0)
+            invalid = not path_is_valid(self.path, self._basis().inflated, robot.controller.path_elapsed_s)
             need = need or invalid
             if invalid and self.log is not None:
-                self._log_invalid(t)
+                self._log_invalid(t, robot.controller.path_elapsed_s)
         if not need or self.pending is not None:
             return None
         return self._replan(t, robot, s, mode, periodic, invalid)
@@ -140,7 +139,7 @@ class Replanner:
         if res is None:   # on a fallback path whose predictions have gone: back to the completed map
             res, on_fallback = self._plan_on(self.completed, s, mode), False
         if self.log is not None:
-            self._log_plan(t, s, periodic, invalid, res, on_fallback)
+            self._log_plan(t, s, periodic, invalid, res, on_fallback, robot.controller.path_elapsed_s)
         if res.success and self._keep_current(t, robot, res, invalid, on_fallback):
             self.next_plan_s, self.failures = t + self.cfg.replan_period_s, 0
             return None
@@ -156,7 +155,7 @@ class Replanner:
         self.plan_failures += 1
         self.failures += 1
         self.next_plan_s = t + self.cfg.retry_s
-        if self.path is None or not path_is_valid(self.path, self._basis().inflated, t - self.path_t0):
+        if self.path is None or not path_is_valid(self.path, self._basis().inflated, robot.controller.path_elapsed_s):
             self.path = None
             self._hold(robot)
         if self.failures >= self.cfg.max_planning_failures:
@@ -182,14 +181,15 @@ class Replanner:
         A completed-map plan always replaces a fallback path the completed map rules out."""
         if self.path is None or invalid or robot.controller.path_done:
             return False
+        along = robot.controller.path_elapsed_s
         if self.on_fallback and not on_fallback:
-            if not path_is_valid(self.path, self.completed.inflated, t - self.path_t0):
+            if not path_is_valid(self.path, self.completed.inflated, along):
                 return False
-        old = remaining_energy(self.path, t - self.path_t0, self.costs)
+        old = remaining_energy(self.path, along, self.costs)
         return res.energy_j >= (1.0 - self.cfg.replan_improvement) * old
 
     def _adopt(self, robot, res: PlanResult, t: float, on_fallback: bool) -> None:
-        self.path, self.path_t0, self.on_fallback = res, t, on_fallback
+        self.path, self.on_fallback = res, on_fallback
         robot.set_path(res)
 
     def _hold(self, robot) -> None:
@@ -197,9 +197,9 @@ class Replanner:
         robot.set_path(PlanResult(success=True, waypoints=pos[None, :], times_s=np.zeros(1), modes=[]))
 
     # ---- logging (debugging only) -----------------------------------------------------
-    def _log_invalid(self, t: float) -> None:
+    def _log_invalid(self, t: float, along: float) -> None:
         inflated = self._basis().inflated
-        bad = first_invalid_segment(self.path, inflated, t - self.path_t0)
+        bad = first_invalid_segment(self.path, inflated, along)
         if bad is not None:
             k, a, b = bad
             pts = inflated.segment_points(a, b)
@@ -221,9 +221,9 @@ class Replanner:
             self.log(f"  invalid at t={t:.2f}: segment {k}: {np.round(a, 2).tolist()} -> {np.round(b, 2).tolist()} "
                      f"first blocked at {np.round(q, 2).tolist()} by {what}")
 
-    def _log_plan(self, t, s, periodic, invalid, res, on_fallback) -> None:
+    def _log_plan(self, t, s, periodic, invalid, res, on_fallback, along) -> None:
         wp = np.round(np.asarray(res.waypoints)[:4], 2).tolist() if res.success else []
-        old = remaining_energy(self.path, t - self.path_t0, self.costs) if self.path is not None else None
+        old = remaining_energy(self.path, along, self.costs) if self.path is not None else None
         self.log(f"t={t:.2f} pos={np.round(s.position, 2).tolist()} yaw={s.yaw:.2f} mode={s.mode} "
                  f"E={s.total_energy_j:.0f} periodic={periodic} invalid={invalid} ok={res.success} "
                  f"fallback={on_fallback} E_new={res.energy_j:.0f} E_old={old} wp={wp} "
