@@ -207,3 +207,14 @@ def test_a_module_that_reads_its_input_gets_intensities(worlds, map_scan):
     run_trial(str(worlds / "empty.yaml"), module, 0, cfg)
     values = np.concatenate(module.intensities)
     assert len(module.intensities) >= 2 and len(values) > 100 and np.isfinite(values).all()
+
+
+def test_the_path_clock_reaches_the_trial_and_a_clock_that_never_waits_changes_nothing(worlds):
+    import dataclasses
+
+    rows = {lag: run_trial(str(worlds / "pillar.yaml"), "none", 0, dataclasses.replace(TINY, track_max_lag_m=lag))
+            for lag in (None, 1e6, 0.2)}
+    strip = lambda r: {k: v for k, v in r.items() if k not in TIMING and not k.startswith("wall_")}
+    # the replanner reads the controller's clock: equal to sim time without waits, so the rows agree
+    assert strip(rows[None]) == strip(rows[1e6])
+    assert rows[0.2]["success"] and rows[0.2]["movement_time_s"] != rows[None]["movement_time_s"]
