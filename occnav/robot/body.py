@@ -45,10 +45,11 @@ class Robot:
 
     `ground_ids` are bodies it may touch (the ground plane: driving on it, landing on it);
     contact with any other body is a collision. Positions are the body's bottom centre.
+    `max_lag_m`: the controller's path clock waits for a robot that far behind (`Controller`).
     """
 
     def __init__(self, client_id: int, config: RobotConfig | None = None, dt_s: float = 0.05,
-                 ground_ids=(), position=(0.0, 0.0, 0.0), yaw: float = 0.0):
+                 ground_ids=(), position=(0.0, 0.0, 0.0), yaw: float = 0.0, max_lag_m: float | None = None):
         self.client_id = client_id
         self.config = config or RobotConfig()
         self.ground_ids = set(int(g) for g in ground_ids)
@@ -56,7 +57,7 @@ class Robot:
             self.body_id = p.loadURDF(urdf_path(), basePosition=list(position), useFixedBase=True,
                                       physicsClientId=client_id)
         self._check_geometry()
-        self.controller = Controller(self.config, dt_s)
+        self.controller = Controller(self.config, dt_s, max_lag_m)
         self.reset(position, yaw)
 
     def _check_geometry(self) -> None:

@@ -165,7 +165,7 @@ class Controller:
         self._switch_mode(mode)
         err = ref_pos - s.position
         rate = self._clock_rate(err, s.mode) if t < ts[-1] - 1e-9 else 1.0
-        ref_vel = ref_vel * rate if rate < 1.0 else ref_vel
+        ref_vel = ref_vel * rate   # x * 1.0 is x exactly: without waits nothing changes
         v_cmd = ref_vel + self._feedback(err, s.mode)
         # brake in time for the point where this mode's run ends (a stop or a mode switch):
         # a lagging robot would otherwise overshoot it when the reference halts there

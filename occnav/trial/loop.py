@@ -89,8 +89,7 @@ def simulate(world, perception="none", seed: int = 0, config: TrialConfig = Tria
         built = build_world(spec, client)
         ground_ids = {built.ground_id} | {b for b, o in zip(built.object_ids, spec.objects) if o.ground_like}
         robot = Robot(client, robot_cfg, cfg.control_dt_s, ground_ids=ground_ids, position=start,
-                      yaw=math.atan2(goal[1] - start[1], goal[0] - start[0]))
-        robot.controller.max_lag_m = cfg.track_max_lag_m
+                      yaw=math.atan2(goal[1] - start[1], goal[0] - start[0]), max_lag_m=cfg.track_max_lag_m)
         sensing = Sensing(spec, cfg, np.random.default_rng(seed), client, built.body_class, robot.body_id)
         perceiving = Perceiving(module, cfg, goal)
         replanner = Replanner(cfg, robot_cfg, sensing.map, goal, seed, log)
