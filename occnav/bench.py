@@ -275,6 +275,8 @@ def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None
         del trial["stall_recovery_s"], trial["stall_progress_m"]
     if trial["track_max_lag_m"] is None:   # added later (session 12), off = as before
         del trial["track_max_lag_m"]
+    if trial["landing_guard_m"] is None:   # added later (session 13), off = as before
+        del trial["landing_guard_m"]
     if trial["map"]["input_mode"] == "auto":
         # the input the module gets: auto is scan for every checkpoint older than it (so their
         # rows keep their keys) and the checkpoint's own mode otherwise, never the forced one's key

@@ -97,12 +97,21 @@ class PlanRequest:
     goal_tolerance_m: float = 0.5
     max_iterations: int | None = None   # OMPL planner iterations; None: the planner's default
     restarts: int | None = None         # hybridconnect: warped-space RRTConnect runs; None: default
+    # descents keep clear of unknown voxels within this distance of occupied ones (m; None: off):
+    # the post-processing moves a landing on along the path until its column is clear
+    # (`planners.grid.landing_blocked`); the search and `path_is_valid` do not use it
+    landing_guard_m: float | None = None
+    # bool [X, Y, Z]: the occupied voxels the guard grows from (None: every OCCUPIED voxel of
+    # `grid`); a caller whose grid holds predicted obstacles passes the observed ones
+    landing_seeds: np.ndarray | None = None
 
     def __post_init__(self):
         """A bad request fails here as a PlannerError, not inside the search."""
         if self.planner is not None:
             check_planner_name(self.planner)
         check_unknown_policy(self.unknown_policy)
+        if self.landing_guard_m is not None and not self.landing_guard_m > 0:
+            raise PlannerError(f"must be > 0 or None (off), got {self.landing_guard_m!r}", "landing_guard_m")
 
 
 @dataclass

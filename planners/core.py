@@ -55,6 +55,19 @@ def _fail(msg: str, t0: float, planner: str) -> PlanResult:
     return PlanResult(success=False, message=msg, planning_time_s=time.perf_counter() - t0, planner=planner)
 
 
+class _LandingMap:
+    """`InflatedGrid.for_landings(req)`, built on the first descent it is asked about: from this
+    request's grid, since the inflated map may be reused across requests whose unknown voxels differ."""
+
+    def __init__(self, req: PlanRequest):
+        self.req, self.grid = req, None
+
+    def segment_valid(self, a, b) -> bool:
+        if self.grid is None:
+            self.grid = InflatedGrid.for_landings(self.req)
+        return self.grid.segment_valid(a, b)
+
+
 class _Searcher:
     """One planning call's OMPL searches, each post-processed into real waypoints."""
 
@@ -62,6 +75,7 @@ class _Searcher:
         self.g, self.req, self.iterations = g, req, 0
         self.deadline = time.perf_counter() + req.time_budget_s
         self.deadline_hit = False
+        self.landing = _LandingMap(req) if req.landing_guard_m is not None else None
 
     def raw(self, planner: str, a, b, seed: int, iterations: int, ground_only: bool = False):
         """Real waypoints a -> b from one OMPL search (None: nothing found)."""
@@ -82,7 +96,7 @@ class _Searcher:
 
     def improved(self, planner: str, a, b, seed: int, iterations: int, ground_only: bool = False):
         w = self.raw(planner, a, b, seed, iterations, ground_only)
-        return None if w is None else improve(w, self.g, self.req.costs)
+        return None if w is None else improve(w, self.g, self.req.costs, self.landing)
 
     def energy(self, w) -> float:
         return path_energy(w, self.req.costs, self.g.ground_z, self.g.snap_m)
@@ -125,7 +139,7 @@ class _Searcher:
         cand = reprofiled(np.vstack(out), g, self.req.costs)
         if cand is None or not g.path_valid(cand).all():
             return None
-        return improve(cand, g, self.req.costs)
+        return improve(cand, g, self.req.costs, self.landing)
 
     def repair_flights(self, w: np.ndarray, seed: int) -> np.ndarray:
         """Each flight stretch (take-off ground point .. landing ground point) is replaced by
@@ -157,7 +171,7 @@ class _Searcher:
             k += 1
         if not changed:
             return w
-        return improve(np.vstack(out), g, self.req.costs)
+        return improve(np.vstack(out), g, self.req.costs, self.landing)
 
     def hybrid_connect(self, start, goal, seed: int, iterations: int, restarts: int = HYBRID_RESTARTS):
         """Drive-only RRTConnect (when start and goal share a ground component), then

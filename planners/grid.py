@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from planners.api import OCCUPIED, UNKNOWN, check_unknown_policy
+from planners.api import OCCUPIED, UNKNOWN, blocked_mask, check_unknown_policy
 
 SNAP_M = 0.02  # heights up to this above the ground count as on the ground
 
@@ -61,6 +61,34 @@ def _inflate_layers(blocked: np.ndarray, voxel_m: float, reach_m: float) -> np.n
     return out
 
 
+def landing_blocked(grid: np.ndarray, voxel_m: float, guard_m: float, unknown_policy: str = "optimistic",
+                    seeds: np.ndarray | None = None) -> np.ndarray:
+    """bool [X, Y, Z]: what a descent must keep clear of. The blocked voxels, and also every
+    unknown voxel whose centre lies within `guard_m` (3D, centre to centre) of an occupied one:
+    a column seen from afar or from above hides the far side and the top corners of what the
+    scan hit (two landings hit such corners, 0.1 and 0.3 m beside a box the map held part of),
+    and unlike a take-off, a landing moves the body into space the robot has never stood in.
+    `seeds`: the occupied voxels to grow from instead of all of them (the observed ones: a
+    network's scattered predictions would otherwise guard much of the unknown space)."""
+    grid = np.asarray(grid)
+    occ = grid == OCCUPIED if seeds is None else np.asarray(seeds, bool)
+    out = blocked_mask(grid, unknown_policy)
+    unknown = grid == UNKNOWN
+    if not occ.any() or not unknown.any() or guard_m <= 0:
+        return out
+    k = int(np.floor(guard_m / voxel_m + 1e-9))
+    o = np.arange(-k, k + 1)
+    # a dilation by the ball as shifted ORs: a few dozen offsets for a guard of a voxel or two
+    ball = [(a, b, c) for a in o for b in o for c in o if (a * a + b * b + c * c) * voxel_m ** 2 <= guard_m ** 2 + 1e-9]
+    X, Y, Z = occ.shape
+    pad = np.zeros((X + 2 * k, Y + 2 * k, Z + 2 * k), bool)
+    pad[k:k + X, k:k + Y, k:k + Z] = occ
+    near = np.zeros_like(occ)
+    for a, b, c in ball:
+        near |= pad[k + a:k + a + X, k + b:k + b + Y, k + c:k + c + Z]
+    return out | (unknown & near)
+
+
 @dataclass
 class InflatedGrid:
     air_ok: np.ndarray        # bool [X, Y, Z]: a body with bottom in layer k fits
@@ -79,11 +107,17 @@ class InflatedGrid:
               ceiling_m: float | None = None) -> "InflatedGrid":
         check_unknown_policy(unknown_policy)
         grid = np.asarray(grid)
-        origin = np.asarray(origin, dtype=np.float64)
-        X, Y, Z = grid.shape
         blocked = grid == OCCUPIED
         if unknown_policy == "pessimistic":
             blocked |= grid == UNKNOWN
+        return cls.from_blocked(blocked, origin, voxel_m, robot_radius_m, robot_height_m, ground_z, ceiling_m)
+
+    @classmethod
+    def from_blocked(cls, blocked: np.ndarray, origin, voxel_m: float, robot_radius_m: float,
+                     robot_height_m: float, ground_z: float = 0.0, ceiling_m: float | None = None) -> "InflatedGrid":
+        """`build` from the bool [X, Y, Z] mask of voxels the body must keep clear of."""
+        origin = np.asarray(origin, dtype=np.float64)
+        X, Y, Z = blocked.shape
         inflated = _inflate_layers(blocked, voxel_m, robot_radius_m + voxel_m)
         n_up = int(np.ceil(robot_height_m / voxel_m - 1e-9))
         # any inflation in layers k..k+n_up, via a cumulative sum along z (sky above is free)
@@ -105,6 +139,13 @@ class InflatedGrid:
     def from_request(cls, req) -> "InflatedGrid":
         return cls.build(req.grid, req.origin, req.voxel_m, req.robot_radius_m, req.robot_height_m,
                          req.unknown_policy, req.ground_z, req.ceiling_m)
+
+    @classmethod
+    def for_landings(cls, req) -> "InflatedGrid":
+        """The map a descent is checked on (`PlanRequest.landing_guard_m`): `landing_blocked`."""
+        blocked = landing_blocked(req.grid, req.voxel_m, req.landing_guard_m, req.unknown_policy, req.landing_seeds)
+        return cls.from_blocked(blocked, req.origin, req.voxel_m, req.robot_radius_m, req.robot_height_m,
+                                req.ground_z, req.ceiling_m)
 
     @property
     def shape(self) -> tuple[int, int, int]:

@@ -14,6 +14,9 @@ increases the energy of `planners.energy`:
 - `lower_air_vertices`: each air vertex tries the ground, then lower heights.
 - `smooth`: vertices move half-way to their neighbours' midpoint when that is valid and
   not more expensive (a cheap Laplacian smoothing).
+- `guard_landings` (only with a landing map, `PlanRequest.landing_guard_m`): a landing whose
+  descent is not clear on that map moves to the cheapest nearby point it can descend to
+  vertically; the only step that may cost energy, and the last.
 `time_parametrize` then gives trapezoidal velocity profiles: the path is cut into runs
 of one mode without sharp turns (> `TURN_STOP_DEG`); the robot is at rest at run ends
 and accelerates / cruises / decelerates along each run within the mode's limits. Air
@@ -240,7 +243,78 @@ def drop_duplicates(w: np.ndarray) -> np.ndarray:
     return w[keep]
 
 
-def improve(w: np.ndarray, grid: InflatedGrid, c: ModeCosts) -> np.ndarray:
+LANDING_SEARCH_M = 2.0   # how far from a refused landing point the nearest clear one is looked for
+LANDING_BEARINGS = 16
+
+
+def guard_landings(w: np.ndarray, grid: InflatedGrid, landing, c: ModeCosts) -> np.ndarray:
+    """Each landing (an air vertex a, then a ground vertex b) whose descent is not valid on
+    `landing` (a map with `segment_valid`) moves to a point q from which a vertical descent is:
+    level flight from a to above q, down, then drive to where the path goes on. q is the
+    cheapest such point on the nearest ring around b that has one (half-voxel rings up to
+    `LANDING_SEARCH_M`), else the first along the ground stretch after b; left as it was when
+    neither exists."""
+    w = np.asarray(w, dtype=np.float64)
+    k = 0
+    while k < len(w) - 1:
+        a, b = w[k], w[k + 1]
+        if grid.on_ground(a[2]) or not grid.on_ground(b[2]) or landing.segment_valid(a, b):
+            k += 1
+            continue
+        e = k + 1
+        while e + 1 < len(w) and grid.on_ground(w[e + 1][2]):
+            e += 1
+        stretch = w[k + 1:e + 1]
+        new = _landing_near(a, stretch, grid, landing, c)
+        if new is None:
+            new = _landing_along(a, stretch, grid, landing)
+        if new is not None:
+            w = drop_duplicates(np.vstack([w[:k + 1], new, w[e + 1:]]))
+        k += 1
+    return w
+
+
+def _landing_near(a, stretch, grid: InflatedGrid, landing, c: ModeCosts):
+    """[above q, q, (b,) rest of stretch] for the cheapest valid q on the nearest ring around b."""
+    b = stretch[0]
+    nxt = stretch[1] if len(stretch) > 1 else None
+    ang = np.arange(LANDING_BEARINGS) * (2 * np.pi / LANDING_BEARINGS)
+    for r in np.arange(0.5 * grid.voxel_m, LANDING_SEARCH_M + 1e-9, 0.5 * grid.voxel_m):
+        best, best_e = None, math.inf
+        for th in ang:
+            q = np.array([b[0] + r * math.cos(th), b[1] + r * math.sin(th), b[2]])
+            above = np.array([q[0], q[1], a[2]])
+            if not (grid.segment_valid(a, above) and landing.segment_valid(above, q)):
+                continue
+            # drive on to the stretch's next vertex, or back through b when that is blocked
+            via = [nxt] if nxt is not None and grid.segment_valid(q, nxt) else [b] + ([nxt] if nxt is not None else [])
+            if via[0] is b and not grid.segment_valid(q, b):
+                continue
+            cand = np.vstack([a, above, q, *via])
+            e = _sub_energy(cand, 0, len(cand) - 1, grid, c)
+            if e < best_e:
+                best, best_e = np.vstack([above, q, *via, stretch[2:]]), e
+        if best is not None:
+            return best
+    return None
+
+
+def _landing_along(a, stretch, grid: InflatedGrid, landing):
+    """[above q, q, rest of stretch] for the first valid landing point q after stretch[0]."""
+    for s in range(len(stretch) - 1):
+        p0, p1 = stretch[s], stretch[s + 1]
+        n = max(int(np.ceil(np.linalg.norm(p1 - p0) / (0.5 * grid.voxel_m))), 1)
+        for t in np.arange(1, n + 1) / n:
+            q = p0 + t * (p1 - p0)
+            above = np.array([q[0], q[1], a[2]])
+            if grid.segment_valid(a, above) and landing.segment_valid(above, q) \
+                    and (t == 1.0 or grid.segment_valid(q, p1)):
+                return np.vstack([above, q, stretch[s + 1:]])
+    return None
+
+
+def improve(w: np.ndarray, grid: InflatedGrid, c: ModeCosts, landing=None) -> np.ndarray:
+    """The post-processing chain; `landing`: the map descents are checked on (None: no guard)."""
     w = drop_duplicates(snap_to_ground(w, grid))
     w = shortcut(w, grid, c)
     w = reprofile(w, grid, c)
@@ -248,6 +322,8 @@ def improve(w: np.ndarray, grid: InflatedGrid, c: ModeCosts) -> np.ndarray:
     w = drop_duplicates(tighten_transitions(w, grid, c))
     w = shortcut(w, grid, c)
     w = drop_duplicates(smooth(w, grid, c))
+    if landing is not None:
+        w = guard_landings(w, grid, landing, c)
     return w
 
 

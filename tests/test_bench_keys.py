@@ -40,8 +40,9 @@ def test_rows_run_before_persistence_existed_keep_their_keys():
     old = next(r for r in rows if r["perception"] == "none")
     trial = load_experiment(root / "experiments/table3.yaml").trial
     assert trial.prediction_persistence == 2
-    # ... and before the stall recovery and the controller's path clock (off = as before)
-    before = dataclasses.replace(trial, prediction_persistence=1, stall_recovery_s=None, track_max_lag_m=None)
+    # ... and before the stall recovery, the controller's path clock and the landing guard (off = as before)
+    before = dataclasses.replace(trial, prediction_persistence=1, stall_recovery_s=None, track_max_lag_m=None,
+                                 landing_guard_m=None)
     assert config_hash(before, None, None) == old["config_hash"]
     assert config_hash(trial, None, None) != old["config_hash"]
 

@@ -218,3 +218,36 @@ def test_the_path_clock_reaches_the_trial_and_a_clock_that_never_waits_changes_n
     # the replanner reads the controller's clock: equal to sim time without waits, so the rows agree
     assert strip(rows[None]) == strip(rows[1e6])
     assert rows[0.2]["success"] and rows[0.2]["movement_time_s"] != rows[None]["movement_time_s"]
+
+
+WALL = """name: small-wall
+bounds: [-4, -3, 4, 3]
+start: [-3.0, 0.0]
+goal: [3.0, 0.0]
+objects:
+  - {shape: box, class: building, center: [0.0, 0.0, 0.4], size: [0.4, 6.0, 0.8]}
+"""
+
+
+def test_the_landing_guard_reaches_the_planner_grown_from_observed_voxels_only(tmp_path, monkeypatch):
+    """A wall across the whole world must be flown over; with the guard on, every plan request
+    carries it, seeded with the map's observed obstacles and not with the oracle's predictions."""
+    import dataclasses
+
+    import occnav.trial.replanning as replanning
+
+    (tmp_path / "wall.yaml").write_text(WALL)
+    seen = []
+    real_plan = replanning.plan
+
+    def recording_plan(req, grid=None):
+        seen.append(req)
+        return real_plan(req, grid=grid)
+
+    monkeypatch.setattr(replanning, "plan", recording_plan)
+    row = run_trial(str(tmp_path / "wall.yaml"), "oracle", 0, dataclasses.replace(TINY, landing_guard_m=0.4))
+    assert row["success"] and row["fly_fraction"] > 0
+    assert seen and all(r.landing_guard_m == 0.4 and r.landing_seeds is not None for r in seen)
+    assert all(not (r.landing_seeds & (r.grid != 1)).any() for r in seen)    # seeds are obstacles...
+    inner = lambda m: m[1:-1, 1:-1]                                              # (the fence is no seed)
+    assert any((inner(r.grid == 1) & ~inner(r.landing_seeds)).any() for r in seen)   # ...but not predictions

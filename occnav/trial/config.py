@@ -56,6 +56,15 @@ class TrialConfig:
     # straight line to a reference at most L ahead leaves the path by at most L / 2, the margin.
     # Chosen against None on the validation worlds by a rule written before the run (README)
     track_max_lag_m: float | None = 0.2
+    # a landing's descent keeps clear of unknown voxels within this distance of observed occupied
+    # ones (m; None: off): the planner moves the landing to the cheapest nearby point with a clear
+    # vertical descent (planners.grid.landing_blocked, planners.postprocess.guard_landings). Two
+    # landings hit the unobserved top corners of boxes the map held part of (wall-pillars:1300000
+    # seed 1, 0.09 m from the box's edge). 0.3: face and edge neighbours (a box's unseen top edge
+    # sits one voxel up and one across from the highest voxel of its side a scan hit). Chosen
+    # against None on the validation worlds, both trial seeds, by a rule written before the run
+    # (README; 0.4 was stopped on the way: it cost energy in the boxes behind the walls)
+    landing_guard_m: float | None = 0.3
     escape_radius_m: float = 1.0         # start inside the inflated map: plan from the nearest valid point
     # >= robot radius + planning margin + one voxel (the inflation reach) + half a voxel diagonal:
     # a cleared disc smaller than that still lets an inflated prediction cover the goal cell
@@ -99,6 +108,8 @@ class TrialConfig:
             raise ConfigError(None, "trial.stall_recovery_s", f"must be > 0 or null (off), got {self.stall_recovery_s!r}")
         if self.track_max_lag_m is not None and not self.track_max_lag_m > 0:
             raise ConfigError(None, "trial.track_max_lag_m", f"must be > 0 or null (off), got {self.track_max_lag_m!r}")
+        if self.landing_guard_m is not None and not self.landing_guard_m > 0:
+            raise ConfigError(None, "trial.landing_guard_m", f"must be > 0 or null (off), got {self.landing_guard_m!r}")
         if not self.stall_progress_m > 0:
             raise ConfigError(None, "trial.stall_progress_m", f"must be > 0, got {self.stall_progress_m!r}")
         if self.max_planning_failures < 1:
