@@ -287,8 +287,11 @@ def _landing_near(a, stretch, grid: InflatedGrid, landing, c: ModeCosts):
             if not (grid.segment_valid(a, above) and landing.segment_valid(above, q)):
                 continue
             # drive on to the stretch's next vertex, or back through b when that is blocked
-            via = [nxt] if nxt is not None and grid.segment_valid(q, nxt) else [b] + ([nxt] if nxt is not None else [])
-            if via[0] is b and not grid.segment_valid(q, b):
+            if nxt is not None and grid.segment_valid(q, nxt):
+                via = [nxt]
+            elif grid.segment_valid(q, b):
+                via = [b] if nxt is None else [b, nxt]
+            else:
                 continue
             cand = np.vstack([a, above, q, *via])
             e = _sub_energy(cand, 0, len(cand) - 1, grid, c)
