@@ -98,8 +98,9 @@ class PlanRequest:
     max_iterations: int | None = None   # OMPL planner iterations; None: the planner's default
     restarts: int | None = None         # hybridconnect: warped-space RRTConnect runs; None: default
     # descents keep clear of unknown voxels within this distance of occupied ones (m; None: off):
-    # the post-processing moves a landing on along the path until its column is clear
-    # (`planners.grid.landing_blocked`); the search and `path_is_valid` do not use it
+    # the post-processing moves a refused landing to the cheapest nearby point with a clear
+    # column (`planners.grid.landing_blocked`, `postprocess.guard_landings`); the search and
+    # `path_is_valid` do not use it
     landing_guard_m: float | None = None
     # bool [X, Y, Z]: the occupied voxels the guard grows from (None: every OCCUPIED voxel of
     # `grid`); a caller whose grid holds predicted obstacles passes the observed ones

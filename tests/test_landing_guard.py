@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planners import InflatedGrid, PlanRequest, plan
+from planners import InflatedGrid, plan
 from planners.api import FREE, OCCUPIED, UNKNOWN, PlannerError
 from planners.grid import landing_blocked
 from tests.test_planner import cells, empty, request, wall_x
