@@ -275,6 +275,8 @@ def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None
         del trial["stall_recovery_s"], trial["stall_progress_m"]
     if trial["track_max_lag_m"] is None:   # added later (session 12), off = as before
         del trial["track_max_lag_m"]
+    if not config.observed_landings:   # added later (session 14), off (or no guard to refine) = as before
+        del trial["landing_observed"]
     if trial["landing_guard_m"] is None:   # added later (session 13), off = as before
         del trial["landing_guard_m"]
     if trial["map"]["input_mode"] == "auto":

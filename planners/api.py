@@ -105,6 +105,12 @@ class PlanRequest:
     # bool [X, Y, Z]: the occupied voxels the guard grows from (None: every OCCUPIED voxel of
     # `grid`); a caller whose grid holds predicted obstacles passes the observed ones
     landing_seeds: np.ndarray | None = None
+    # with the guard: a descent whose column holds any unknown voxel first moves to the nearest
+    # ring (up to `postprocess.LANDING_SEARCH_M`), then the first point along the path, with a
+    # column the scans saw free all the way down; only where there is none does the guarded map
+    # decide. A LiDAR cannot see under itself (its lowest beam, its minimum range), so a box met
+    # only by the blind cone leaves no occupied voxel for the guard to grow from
+    landing_observed: bool = False
 
     def __post_init__(self):
         """A bad request fails here as a PlannerError, not inside the search."""
@@ -113,6 +119,8 @@ class PlanRequest:
         check_unknown_policy(self.unknown_policy)
         if self.landing_guard_m is not None and not self.landing_guard_m > 0:
             raise PlannerError(f"must be > 0 or None (off), got {self.landing_guard_m!r}", "landing_guard_m")
+        if self.landing_observed and self.landing_guard_m is None:
+            raise PlannerError("needs landing_guard_m (the map an unobserved landing falls back to)", "landing_observed")
 
 
 @dataclass

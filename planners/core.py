@@ -56,16 +56,26 @@ def _fail(msg: str, t0: float, planner: str) -> PlanResult:
 
 
 class _LandingMap:
-    """`InflatedGrid.for_landings(req)`, built on the first descent it is asked about: from this
-    request's grid, since the inflated map may be reused across requests whose unknown voxels differ."""
+    """`build(req)` (an `InflatedGrid.for_*landings`), built on the first descent it is asked
+    about: from this request's grid, since the inflated map may be reused across requests whose
+    unknown voxels differ."""
 
-    def __init__(self, req: PlanRequest):
-        self.req, self.grid = req, None
+    def __init__(self, req: PlanRequest, build):
+        self.req, self.build, self.grid = req, build, None
 
     def segment_valid(self, a, b) -> bool:
         if self.grid is None:
-            self.grid = InflatedGrid.for_landings(self.req)
+            self.grid = self.build(self.req)
         return self.grid.segment_valid(a, b)
+
+
+def _landing_maps(req: PlanRequest):
+    """(guarded, observed) landing maps for `improve`; None where the request has none."""
+    if req.landing_guard_m is None:
+        return None
+    guarded = _LandingMap(req, InflatedGrid.for_landings)
+    observed = _LandingMap(req, InflatedGrid.for_observed_landings) if req.landing_observed else None
+    return guarded, observed
 
 
 class _Searcher:
@@ -75,7 +85,7 @@ class _Searcher:
         self.g, self.req, self.iterations = g, req, 0
         self.deadline = time.perf_counter() + req.time_budget_s
         self.deadline_hit = False
-        self.landing = _LandingMap(req) if req.landing_guard_m is not None else None
+        self.landing = _landing_maps(req)
 
     def raw(self, planner: str, a, b, seed: int, iterations: int, ground_only: bool = False):
         """Real waypoints a -> b from one OMPL search (None: nothing found)."""

@@ -145,6 +145,13 @@ class InflatedGrid:
         return cls.from_blocked(blocked, req.origin, req.voxel_m, req.robot_radius_m, req.robot_height_m,
                                 req.ground_z, req.ceiling_m)
 
+    @classmethod
+    def for_observed_landings(cls, req) -> "InflatedGrid":
+        """The map that prefers descents through observed space (`PlanRequest.landing_observed`):
+        every unknown voxel blocks."""
+        return cls.build(req.grid, req.origin, req.voxel_m, req.robot_radius_m, req.robot_height_m,
+                         "pessimistic", req.ground_z, req.ceiling_m)
+
     @property
     def shape(self) -> tuple[int, int, int]:
         return self.air_ok.shape

@@ -247,31 +247,53 @@ LANDING_SEARCH_M = 2.0   # how far from a refused landing point the nearest clea
 LANDING_BEARINGS = 16
 
 
-def guard_landings(w: np.ndarray, grid: InflatedGrid, landing, c: ModeCosts) -> np.ndarray:
-    """Each landing (an air vertex a, then a ground vertex b) whose descent is not valid on
-    `landing` (a map with `segment_valid`) moves to a point q from which a vertical descent is:
-    level flight from a to above q, down, then drive to where the path goes on. q is the
-    cheapest such point on the nearest ring around b that has one (half-voxel rings up to
-    `LANDING_SEARCH_M`), else the first along the ground stretch after b; left as it was when
-    neither exists."""
+def guard_landings(w: np.ndarray, grid: InflatedGrid, landing, c: ModeCosts, observed=None) -> np.ndarray:
+    """Each landing whose descent is not valid on `landing` (a map with `segment_valid`) moves
+    to a point q from which a vertical descent is: level flight from the top of the descent to
+    above q, down, then drive to where the path goes on. The descent is the whole run of
+    vertices falling to the ground vertex b (the profile puts several in one column), not only
+    its last segment, which holds the body below half a metre. q is the cheapest such point on
+    the nearest ring around b that has one (half-voxel rings up to `LANDING_SEARCH_M`), else the
+    first along the ground stretch after b; left as it was when neither exists. `observed` (a
+    stricter map, or None): a descent it refuses first looks for q on its rings, then along the
+    stretch, and only then is `landing` asked."""
     w = np.asarray(w, dtype=np.float64)
     k = 0
     while k < len(w) - 1:
-        a, b = w[k], w[k + 1]
-        if grid.on_ground(a[2]) or not grid.on_ground(b[2]) or landing.segment_valid(a, b):
+        if grid.on_ground(w[k][2]) or not grid.on_ground(w[k + 1][2]):
             k += 1
             continue
+        top = k
+        while top > 0 and not grid.on_ground(w[top - 1][2]) and w[top - 1][2] > w[top][2] + 1e-9:
+            top -= 1
+        a, descent = w[top], w[top:k + 2]
         e = k + 1
         while e + 1 < len(w) and grid.on_ground(w[e + 1][2]):
             e += 1
         stretch = w[k + 1:e + 1]
-        new = _landing_near(a, stretch, grid, landing, c)
+        new = None
+        seen = observed is not None and _descent_valid(descent, observed)
+        if observed is not None and not seen:
+            new = _landing_near(a, stretch, grid, observed, c)
+            if new is None:
+                new = _landing_along(a, stretch, grid, observed)
+        if new is None:
+            if seen or _descent_valid(descent, landing):
+                k += 1
+                continue
+            new = _landing_near(a, stretch, grid, landing, c)
         if new is None:
             new = _landing_along(a, stretch, grid, landing)
-        if new is not None:
-            w = drop_duplicates(np.vstack([w[:k + 1], new, w[e + 1:]]))
-        k += 1
+        if new is None:
+            k += 1
+            continue
+        w = drop_duplicates(np.vstack([w[:top + 1], new, w[e + 1:]]))
+        k = top + 2      # past the new landing (above q -> q)
     return w
+
+
+def _descent_valid(descent: np.ndarray, landing) -> bool:
+    return all(landing.segment_valid(descent[i], descent[i + 1]) for i in range(len(descent) - 1))
 
 
 def _landing_near(a, stretch, grid: InflatedGrid, landing, c: ModeCosts):
@@ -317,7 +339,8 @@ def _landing_along(a, stretch, grid: InflatedGrid, landing):
 
 
 def improve(w: np.ndarray, grid: InflatedGrid, c: ModeCosts, landing=None) -> np.ndarray:
-    """The post-processing chain; `landing`: the map descents are checked on (None: no guard)."""
+    """The post-processing chain; `landing`: (the map descents are checked on, the stricter
+    map they prefer or None), or None: no guard."""
     w = drop_duplicates(snap_to_ground(w, grid))
     w = shortcut(w, grid, c)
     w = reprofile(w, grid, c)
@@ -326,7 +349,7 @@ def improve(w: np.ndarray, grid: InflatedGrid, c: ModeCosts, landing=None) -> np
     w = shortcut(w, grid, c)
     w = drop_duplicates(smooth(w, grid, c))
     if landing is not None:
-        w = guard_landings(w, grid, landing, c)
+        w = guard_landings(w, grid, landing[0], c, landing[1])
     return w
 
 

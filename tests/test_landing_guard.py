@@ -104,3 +104,84 @@ def test_the_trial_setting_is_checked_and_enters_the_key():
         TrialConfig(landing_guard_m=-1.0)
     off, on = TrialConfig(landing_guard_m=None), TrialConfig(landing_guard_m=0.4)
     assert config_hash(off, None, None) != config_hash(on, None, None)
+
+
+def _unseen_strip_behind_wall() -> np.ndarray:
+    """The 1 m wall, with 2 m of unknown behind it: more than the guard reaches from the wall,
+    so a box hiding there under the blind cone would leave the guard nothing to grow from."""
+    g = wall_x(empty(), 5.0, 1.0)
+    g[cells(5.2, 7.2), :, cells(-0.1, 1.5, -0.1)] = UNKNOWN
+    return g
+
+
+def test_an_observed_landing_descends_through_space_the_scans_saw_free():
+    g = _unseen_strip_behind_wall()
+    kw = dict(landing_guard_m=0.4)
+    guarded = plan(request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), **kw))
+    req = request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), landing_observed=True, **kw)
+    observed = plan(req)
+    assert guarded.success and observed.success, (guarded.message, observed.message)
+    seen = InflatedGrid.for_observed_landings(req)
+    (ga, gb), = _landings(guarded)
+    (oa, ob), = _landings(observed)
+    # the guard alone lands in the unknown strip, clear of the wall's guarded voxels; observed
+    # landings keep the whole body column (radius 0.3) out of it
+    assert not seen.segment_valid(ga, gb) and gb[0] < 7.2
+    assert seen.segment_valid(oa, ob) and np.allclose(oa[:2], ob[:2])
+    assert ob[0] > 7.2 + 0.3
+    assert InflatedGrid.from_request(req).path_valid(observed.waypoints).all()
+    assert observed.energy_j >= guarded.energy_j
+
+
+def test_without_an_observed_column_nearby_the_guarded_map_decides():
+    """Unknown everywhere behind the wall: no ring within 2 m has an observed column, so the
+    landing is the guarded one, not a failure and not a flight across the map."""
+    g = wall_x(empty(), 5.0, 1.0)
+    g[cells(5.2, 10.0), :, cells(-0.1, 1.5, -0.1)] = UNKNOWN
+    kw = dict(landing_guard_m=0.4)
+    a = plan(request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), **kw))
+    b = plan(request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), landing_observed=True, **kw))
+    assert a.success and b.success
+    assert np.array_equal(a.waypoints, b.waypoints) and a.energy_j == b.energy_j
+
+
+def test_observed_landings_need_the_guard_and_enter_the_key():
+    from occnav.bench import config_hash
+    from occnav.errors import ConfigError
+    from occnav.trial import TrialConfig
+
+    with pytest.raises(PlannerError, match="landing_observed"):
+        request(empty(), (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), landing_observed=True)
+    with pytest.raises(ConfigError, match="trial.landing_observed"):
+        TrialConfig(landing_observed="yes")
+    off, on = TrialConfig(landing_observed=False), TrialConfig(landing_observed=True)
+    assert config_hash(off, None, None) != config_hash(on, None, None)
+    # it refines the guard: with the guard off it does nothing, and the key says so
+    unguarded = TrialConfig(landing_guard_m=None)
+    assert unguarded.landing_observed and not unguarded.observed_landings
+    assert config_hash(unguarded, None, None) == config_hash(TrialConfig(landing_guard_m=None, landing_observed=False), None, None)
+
+
+def test_the_whole_descent_is_checked_not_only_its_last_segment():
+    """The profile puts several vertices in a landing's column (1.5 -> 0.89 -> 0.21 -> 0 m). The
+    unknown beside a box top seen at 1.2 m is guarded from 0.8 to 1.6 m only: the last segment
+    (the body below 0.51 m) is clear of it, the descent through it is not, and the landing moves."""
+    from planners.postprocess import guard_landings
+    from tests.test_planner import COSTS
+
+    g = empty()
+    g[cells(6.0, 7.0), cells(4.0, 6.0), cells(-0.1, 1.5, -0.1)] = UNKNOWN
+    g[cells(6.4, 6.6), cells(4.8, 5.0), cells(1.1, 1.3, -0.1)] = OCCUPIED   # the seen top of a box
+    req = request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), landing_guard_m=0.4)
+    grid, landing_map = InflatedGrid.from_request(req), InflatedGrid.for_landings(req)
+    w = np.array([(1.0, 5.0, 0.0), (1.0, 5.0, 1.5), (6.5, 5.5, 1.5), (6.5, 5.5, 0.89), (6.5, 5.5, 0.21),
+                  (6.5, 5.5, 0.0), (9.0, 5.0, 0.0)])
+    assert grid.path_valid(w).all()
+    assert landing_map.segment_valid(w[4], w[5]) and not landing_map.segment_valid(w[2], w[3])
+    out = guard_landings(w, grid, landing_map, COSTS)
+    assert grid.path_valid(out).all() and np.allclose(out[-1], w[-1])
+    air = out[:, 2] > 0.02
+    k = int(np.flatnonzero(air[:-1] & ~air[1:])[0])
+    top = int(np.flatnonzero(~air[:k + 1])[-1]) + 1        # the first air vertex of the flight
+    assert all(landing_map.segment_valid(out[i], out[i + 1]) for i in range(top, k + 1))
+    assert np.linalg.norm(out[k + 1, :2] - (6.5, 5.5)) <= 2.0

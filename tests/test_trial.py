@@ -245,9 +245,11 @@ def test_the_landing_guard_reaches_the_planner_grown_from_observed_voxels_only(t
         return real_plan(req, grid=grid)
 
     monkeypatch.setattr(replanning, "plan", recording_plan)
-    row = run_trial(str(tmp_path / "wall.yaml"), "oracle", 0, dataclasses.replace(TINY, landing_guard_m=0.4))
+    row = run_trial(str(tmp_path / "wall.yaml"), "oracle", 0,
+                    dataclasses.replace(TINY, landing_guard_m=0.4, landing_observed=True))
     assert row["success"] and row["fly_fraction"] > 0
-    assert seen and all(r.landing_guard_m == 0.4 and r.landing_seeds is not None for r in seen)
+    assert seen and all(r.landing_guard_m == 0.4 and r.landing_seeds is not None and r.landing_observed
+                        for r in seen)
     assert all(not (r.landing_seeds & (r.grid != 1)).any() for r in seen)    # seeds are obstacles...
     inner = lambda m: m[1:-1, 1:-1]                                              # (the fence is no seed)
     assert any((inner(r.grid == 1) & ~inner(r.landing_seeds)).any() for r in seen)   # ...but not predictions

@@ -65,6 +65,11 @@ class TrialConfig:
     # against None on the validation worlds, both trial seeds, by a rule written before the run
     # (README; 0.4 was stopped on the way: it cost energy in the boxes behind the walls)
     landing_guard_m: float | None = 0.3
+    # with the guard: a landing whose column holds unknown voxels first moves to one the scans saw
+    # free all the way down (nearest ring up to 2 m, then along the path; planners.api.PlanRequest.
+    # landing_observed): a box met only by the LiDAR's blind cone gives the guard nothing to grow
+    # from. Chosen against False on the validation worlds, both trial seeds, by rule 8 (README)
+    landing_observed: bool = True
     escape_radius_m: float = 1.0         # start inside the inflated map: plan from the nearest valid point
     # >= robot radius + planning margin + one voxel (the inflation reach) + half a voxel diagonal:
     # a cleared disc smaller than that still lets an inflated prediction cover the goal cell
@@ -147,6 +152,11 @@ class TrialConfig:
         if not isinstance(data, dict):
             raise ConfigError(str(path), None, "must be a mapping")
         return cls.from_dict(data.get("trial", data), str(path))
+
+    @property
+    def observed_landings(self) -> bool:
+        """`landing_observed` as it acts: it refines the guard, so with the guard off it does nothing."""
+        return self.landing_observed and self.landing_guard_m is not None
 
     def to_dict(self) -> dict:
         d = asdict(self)

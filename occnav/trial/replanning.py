@@ -82,7 +82,7 @@ class Replanner:
                            planner=c.planner, seed=self.seed * 1000 + self.replans + self.plan_failures,
                            ceiling_m=c.flight_ceiling_m, goal_tolerance_m=c.goal_tolerance_m,
                            max_iterations=c.planner_iterations, landing_guard_m=c.landing_guard_m,
-                           landing_seeds=seeds)
+                           landing_seeds=seeds, landing_observed=c.observed_landings)
 
     def _refresh(self, pm: _PlannerMap, position, mode: str) -> bool:
         return pm.refresh(self.request(position, mode, pm.with_predictions), self.cfg.unknown_policy)
