@@ -271,19 +271,16 @@ def guard_landings(w: np.ndarray, grid: InflatedGrid, landing, c: ModeCosts, obs
         while e + 1 < len(w) and grid.on_ground(w[e + 1][2]):
             e += 1
         stretch = w[k + 1:e + 1]
-        new = None
-        seen = observed is not None and _descent_valid(descent, observed)
-        if observed is not None and not seen:
-            new = _landing_near(a, stretch, grid, observed, c)
-            if new is None:
-                new = _landing_along(a, stretch, grid, observed)
+        # the observed map is the stricter one: a descent it takes, the guarded map takes too
+        if observed is not None and _descent_valid(descent, observed):
+            k += 1
+            continue
+        new = None if observed is None else _moved_landing(a, stretch, grid, observed, c)
         if new is None:
-            if seen or _descent_valid(descent, landing):
+            if _descent_valid(descent, landing):
                 k += 1
                 continue
-            new = _landing_near(a, stretch, grid, landing, c)
-        if new is None:
-            new = _landing_along(a, stretch, grid, landing)
+            new = _moved_landing(a, stretch, grid, landing, c)
         if new is None:
             k += 1
             continue
@@ -294,6 +291,12 @@ def guard_landings(w: np.ndarray, grid: InflatedGrid, landing, c: ModeCosts, obs
 
 def _descent_valid(descent: np.ndarray, landing) -> bool:
     return all(landing.segment_valid(descent[i], descent[i + 1]) for i in range(len(descent) - 1))
+
+
+def _moved_landing(a, stretch, grid: InflatedGrid, landing, c: ModeCosts):
+    """A descent valid on `landing` near b, else along the stretch (None: neither)."""
+    new = _landing_near(a, stretch, grid, landing, c)
+    return _landing_along(a, stretch, grid, landing) if new is None else new
 
 
 def _landing_near(a, stretch, grid: InflatedGrid, landing, c: ModeCosts):

@@ -145,7 +145,7 @@ def test_without_an_observed_column_nearby_the_guarded_map_decides():
     assert np.array_equal(a.waypoints, b.waypoints) and a.energy_j == b.energy_j
 
 
-def test_observed_landings_need_the_guard_and_enter_the_key():
+def test_observed_landings_refine_the_guard_and_enter_the_key():
     from occnav.bench import config_hash
     from occnav.errors import ConfigError
     from occnav.trial import TrialConfig
