@@ -410,7 +410,7 @@ def _ray_task(task: dict, preload) -> dict:
 
 def check_perception(exp: Experiment) -> None:
     """Fail fast, in the main process, on unknown modules or missing checkpoints."""
-    from occnav.perception import BUILTIN, REGISTRY, parse_name
+    from occnav.perception import BUILTIN, REGISTRY, is_labelled, parse_name
 
     check_perception_names(exp.perception, "perception")
     for name, _ in exp.checkpoints:  # a checkpoint no trial reads would be ignored silently
@@ -424,6 +424,9 @@ def check_perception(exp: Experiment) -> None:
         ckpt = exp.checkpoint_for(name)
         check_checkpoint(name, ckpt)
         base, _ = parse_name(name)
+        if is_labelled(name) and not ckpt:  # else it would rerun the shipped weights under a new name
+            raise ConfigError(None, f"checkpoints.{name}", f"a labelled module needs its checkpoint "
+                                                           f"(checkpoints: {{{name}: FILE}} or --checkpoint {name}=FILE)")
         if base in REGISTRY and REGISTRY[base].checkpoint is not None:
             path = Path(ckpt) if ckpt else REGISTRY[base].checkpoint
             if not path.is_file():

@@ -11,7 +11,10 @@ Modules by name, all in one registry (`REGISTRY`: name, factory, default checkpo
 `none` (what was observed, nothing more), `sconet`, `occrwkv` (the shipped checkpoints under
 occrwkv/weights/ or an explicit checkpoint), `oracle` (the ground truth voxelized from the world
 spec: the upper bound). A registered name takes parameters after a colon,
-`oracle:recall=0.5,fp=0.02` (the degraded oracle, `DegradedOracle`). A user's own module is
+`oracle:recall=0.5,fp=0.02` (the degraded oracle, `DegradedOracle`). A network module takes a
+label after "@", `occrwkv@no-sem-rwkv`: the same module with another checkpoint (an experiment's
+`checkpoints:` or `--checkpoint` gives it), so one sweep can run several trained variants side by
+side, each with its own rows and table line. A user's own module is
 named by import path "package.module:ClassName" (constructed with keywords `checkpoint=` and
 `device=` when it accepts them). Modules are cached per process (`get_module`), so a worker loads
 a network once. A torch device (`device=`, `--device`) reaches only the modules that take one
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -271,10 +275,25 @@ BUILTIN = tuple(REGISTRY)
 SHIPPED_CHECKPOINTS = {n: r.checkpoint for n, r in REGISTRY.items() if r.checkpoint is not None}
 
 
+LABEL_CHARS = re.compile(r"[A-Za-z0-9_.-]+")
+
+
 def parse_name(name: str) -> tuple[str, dict]:
-    """("oracle", {"recall": 0.5, "fp": 0.02}) for "oracle:recall=0.5,fp=0.02"; a user's
-    "pkg.mod:Class" (no registered name before the colon) comes back whole, without params."""
-    base, sep, rest = name.partition(":")
+    """("oracle", {"recall": 0.5, "fp": 0.02}) for "oracle:recall=0.5,fp=0.02"; ("occrwkv", {})
+    for the labelled "occrwkv@no-sem-rwkv"; a user's "pkg.mod:Class" (no registered name before
+    the colon) comes back whole, without params."""
+    head, sep, rest = name.partition(":")
+    base, at, label = head.partition("@")
+    if at and base in REGISTRY:
+        if REGISTRY[base].checkpoint is None:
+            raise ConfigError(None, "perception", f"'{name}': only a network module takes a label "
+                                                  f"(@...: another checkpoint of it); '{base}' loads none")
+        if not LABEL_CHARS.fullmatch(label):
+            raise ConfigError(None, "perception", f"'{name}': a label after @ is letters, digits, '.', '-' "
+                                                  f"or '_', got {label!r}")
+        if sep:
+            raise ConfigError(None, "perception", f"'{name}': '{base}' takes no parameters after ':'")
+        return base, {}
     if not sep or base not in REGISTRY:
         return name, {}
     allowed = REGISTRY[base].params
@@ -302,6 +321,13 @@ def check_checkpoint(name: str, checkpoint, field: str = "--checkpoint") -> None
         return
     if "checkpoint" not in inspect.signature(_import_class(name)).parameters:
         raise ConfigError(None, field, f"perception '{name}' takes no checkpoint= argument (got {checkpoint})")
+
+
+def is_labelled(name: str) -> bool:
+    """Whether `name` is a registered network with a label (`occrwkv@x`), which names a checkpoint
+    other than the shipped one and so must be given one."""
+    head = name.partition(":")[0]
+    return "@" in head and parse_name(name)[0] != name
 
 
 def default_checkpoint(name: str) -> Path | None:
@@ -333,6 +359,8 @@ def effective_device(name: str, device: str = "cpu") -> str:
 
 def make_module(name: str, checkpoint: str | None = None, device: str = "cpu") -> PerceptionModule:
     base, params = parse_name(name)
+    if is_labelled(name) and not checkpoint:
+        raise ConfigError(None, "--checkpoint", f"perception '{name}' is a labelled variant: give its checkpoint")
     if base in REGISTRY:
         reg = REGISTRY[base]
         return reg.factory(checkpoint, device=device, **params) if reg.device else reg.factory(checkpoint, **params)

@@ -8,6 +8,10 @@ Statistics (documented choices):
 - Paired ratios to `none`: over the (world, seed) pairs where both the module and `none`
   succeeded, the ratio of means sum(x_module) / sum(x_none), with a 95% percentile interval
   from a paired bootstrap (the pairs are resampled together; 2000 resamples, fixed seed 0).
+- Geometric means of the per-pair ratios (`*_geo_ratio*`, a line under the table): exp of the
+  mean log(x_module / x_none) over the same pairs, with a bootstrap interval over the pairs. A
+  ratio of sums weighs each pair by its size, so one long flight can decide it; here each pair
+  counts once. The validation rules (docs/results/rule*.txt) decide on these.
 - Common pairs (bars.png, `n_common_pairs`, `*_ratio_common*`): the same paired ratios to
   `none`, but over only the (world, seed) pairs that EVERY module finished successfully,
   overall and per world, so all modules are compared on the same runs; each module's success
@@ -48,6 +52,8 @@ SUMMARY_FIELDS = (
     "n_pairs", "time_ratio", "time_ratio_lo", "time_ratio_hi", "energy_ratio", "energy_ratio_lo", "energy_ratio_hi",
     "spl_energy_mean", "spl_energy_ci_lo", "spl_energy_ci_hi", "time_gap_closed", "energy_gap_closed", "n_errors",
     "n_infrastructure_errors", "n_stall_recovered",
+    "time_geo_ratio", "time_geo_ratio_lo", "time_geo_ratio_hi", "energy_geo_ratio", "energy_geo_ratio_lo",
+    "energy_geo_ratio_hi",
     "n_common_pairs", "n_world_seed_pairs", "time_ratio_common", "time_ratio_common_lo", "time_ratio_common_hi",
     "energy_ratio_common", "energy_ratio_common_lo", "energy_ratio_common_hi",
 )
@@ -160,6 +166,22 @@ def paired_ratio(num, den, n_boot: int = BOOTSTRAP_N, seed: int = 0) -> tuple[fl
     return r, float(lo), float(hi)
 
 
+def geo_ratio(num, den, n_boot: int = BOOTSTRAP_N, seed: int = 0) -> tuple[float, float, float]:
+    """Geometric mean of the paired ratios num/den with a paired-bootstrap 95% percentile interval
+    (pairs with a non-positive value are left out: they have no log)."""
+    a, b = np.asarray(num, np.float64), np.asarray(den, np.float64)
+    keep = (a > 0) & (b > 0)
+    logs = np.log(a[keep] / b[keep])
+    if len(logs) == 0:
+        return math.nan, math.nan, math.nan
+    g = float(np.exp(logs.mean()))
+    if len(logs) < 2:
+        return g, math.nan, math.nan
+    idx = np.random.default_rng(seed).integers(0, len(logs), size=(n_boot, len(logs)))
+    lo, hi = np.exp(np.percentile(logs[idx].mean(axis=1), [2.5, 97.5]))
+    return g, float(lo), float(hi)
+
+
 def _module_order(names) -> list[str]:
     names = set(names)
     return [m for m in ORDER if m in names] + sorted(names - set(ORDER))
@@ -215,6 +237,8 @@ def summarize(rows: list[dict]) -> list[dict]:
         s["n_pairs"] = len(pairs)
         for name, field in (("time", "movement_time_s"), ("energy", "energy_j")):
             s[f"{name}_ratio"], s[f"{name}_ratio_lo"], s[f"{name}_ratio_hi"] = paired_ratio(
+                [p[field] for p, _ in pairs], [q[field] for _, q in pairs])
+            s[f"{name}_geo_ratio"], s[f"{name}_geo_ratio_lo"], s[f"{name}_geo_ratio_hi"] = geo_ratio(
                 [p[field] for p, _ in pairs], [q[field] for _, q in pairs])
         m, lo, hi = t_interval([r.get("spl_energy") for r in every])
         s["spl_energy_mean"], s["spl_energy_ci_lo"], s["spl_energy_ci_hi"] = m, lo, hi
@@ -327,8 +351,19 @@ def markdown_table(summary: list[dict]) -> str:
     note = ("\nMeans over successful trials ± half-width of the 95% t-interval; ratios to `none` are ratios of "
             "means over paired (world, seed) runs with 95% paired-bootstrap intervals; SPL-E = success · "
             "E_oracle / max(E, E_oracle).")
-    return ("\n".join(lines) + "\n" + note + "\n" + common_pairs_note(summary) + recovery_note(summary)
-            + error_note(summary))
+    return ("\n".join(lines) + "\n" + note + "\n" + geo_note(summary) + common_pairs_note(summary)
+            + recovery_note(summary) + error_note(summary))
+
+
+def geo_note(summary: list[dict]) -> str:
+    """The geometric means of the per-pair ratios, a line under the table (empty without pairs)."""
+    cells = [f"{s['perception']} {_ci(s['time_geo_ratio'], s['time_geo_ratio_lo'], s['time_geo_ratio_hi'])} / "
+             f"{_ci(s['energy_geo_ratio'], s['energy_geo_ratio_lo'], s['energy_geo_ratio_hi'])}"
+             for s in summary if s["perception"] != "none" and math.isfinite(s.get("time_geo_ratio", math.nan))]
+    if not cells:
+        return ""
+    return ("\nGeometric means of the per-pair ratios to `none` (each pair counts once, so one long flight "
+            f"cannot decide them), time / energy: {'; '.join(cells)}.\n")
 
 
 def recovery_note(summary: list[dict]) -> str:

@@ -188,6 +188,25 @@ def _atomic_torch_save(obj, path: Path) -> None:
     os.replace(tmp, path)
 
 
+def _load_shared_weights(model, source: dict, init_from, model_name: str, config_name: str) -> int:
+    """Load `source` into `model`, which may lack some of its modules (an ablated variant, e.g.
+    `use_sem_rwkv: false`, starts from the full model's weights for everything it keeps). Every
+    tensor the model has must come from the source with its shape; tensors only the source has
+    are dropped. Returns how many were dropped."""
+    own = model.state_dict()
+    missing = [k for k in own if k not in source]
+    if missing:
+        raise TrainingSetupError(f"{init_from}: its weights do not fit the {model_name} {config_name!r} config "
+                                 f"({len(missing)} tensors missing, e.g. {missing[0]})")
+    wrong = [k for k in own if tuple(source[k].shape) != tuple(own[k].shape)]
+    if wrong:
+        k = wrong[0]
+        raise TrainingSetupError(f"{init_from}: its weights do not fit the {model_name} {config_name!r} config "
+                                 f"({k}: {tuple(source[k].shape)} in the file, {tuple(own[k].shape)} in the model)")
+    model.load_state_dict({k: source[k] for k in own})
+    return sum(1 for k in source if k not in own)
+
+
 def _atomic_checkpoint(model, path: Path, **meta) -> None:
     import occrwkv
 
@@ -281,11 +300,7 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
     model = occrwkv.build(model_name, cfg, **(build_kwargs or {}))
     if init_from is not None and not resume:
         source = occrwkv.load_checkpoint(init_from, expect_model=model_name)
-        try:
-            model.load_state_dict(source.state_dict())
-        except RuntimeError as err:
-            raise TrainingSetupError(f"{init_from}: its weights do not fit the {model_name} "
-                                     f"{cfg.name!r} config ({str(err).splitlines()[0]})") from None
+        init_dropped = _load_shared_weights(model, source.state_dict(), init_from, model_name, cfg.name)
     model.to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=lr, betas=(0.9, 0.999), weight_decay=0.0)
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda e: lr_decay ** e)
@@ -319,6 +334,8 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
     meta = {"model_name": model_name, "config_name": cfg.name, "data": str(data_dir), "seed": seed,
             "lr": lr, "lr_decay": lr_decay, "batch_size": batch_size, "world_size": info.world_size,
             "init_from": None if init_from is None else str(init_from), "input_mode": tc.input_mode}
+    if init_from is not None and not resume and init_dropped:
+        meta["init_dropped_tensors"] = init_dropped
     steps_log = _CsvLog(out_dir / "steps.csv", info.is_main and log == "csv")
     epochs_log = _CsvLog(out_dir / "epochs.csv", info.is_main and log == "csv")
 

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from occnav.report import build_report, load_rows, paired_ratio, summarize
+from occnav.report import build_report, geo_ratio, load_rows, markdown_table, paired_ratio, summarize
 
 T975_3 = 3.182446305284263  # Student t, 0.975 quantile, 3 degrees of freedom
 PAIRS = [("a.yaml", 0), ("a.yaml", 1), ("b.yaml", 0), ("b.yaml", 1)]
@@ -103,3 +103,21 @@ def test_the_table_says_which_trials_ran_a_stall_recovery():
     table = markdown_table(summarize(rows))
     assert "ran in: occrwkv 1 of 2 trials" in table and "none 0" not in table
     assert "Stall recovery" not in markdown_table(summarize([dict(r, stall_recoveries=0) for r in rows]))
+
+
+def test_the_geometric_mean_counts_each_pair_once():
+    """One long flight (10x on a big pair) decides a ratio of sums; the geometric mean of the
+    per-pair ratios weighs it as one pair of four."""
+    none = [100.0, 100.0, 100.0, 1000.0]
+    mod = [50.0, 50.0, 50.0, 10000.0]
+    assert paired_ratio(mod, none)[0] == pytest.approx(10150 / 1300)
+    g, lo, hi = geo_ratio(mod, none)
+    assert g == pytest.approx((0.5 ** 3 * 10) ** 0.25) and lo <= g <= hi
+    assert math.isnan(geo_ratio([], [])[0]) and geo_ratio([2.0, 0.0], [1.0, 1.0])[0] == pytest.approx(2.0)
+    rows = [{"key": f"{m}{i}", "world": f"w:{i}", "seed": 0, "perception": m, "success": True,
+             "movement_time_s": t, "energy_j": t} for i, (a, b) in enumerate(zip(mod, none))
+            for m, t in (("occrwkv", a), ("none", b))]
+    summary = summarize(rows)
+    occ = next(s for s in summary if s["perception"] == "occrwkv")
+    assert occ["energy_geo_ratio"] == pytest.approx(g)
+    assert f"occrwkv {g:.2f} [" in markdown_table(summary)

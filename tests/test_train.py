@@ -148,3 +148,28 @@ def test_accumulated_input_training_is_recorded_for_the_trial(data, tmp_path):
     assert train_config_of(build_parser().parse_args(base + ["--input-mode", "accumulated"])).input_mode == "accumulated"
     with pytest.raises(TrainConfigError, match="input_mode"):
         TrainConfig(input_mode="stacked")
+
+
+def test_an_ablated_variant_starts_from_the_full_models_shared_weights(data, tmp_path):
+    """`--init-from` a full checkpoint into a variant without Sem-RWKV blocks keeps every weight
+    the variant has and drops the blocks'; the other way round is refused (weights missing)."""
+    from occnav.cli import build_parser
+    from occnav.commands.train import train_config_of
+    from occrwkv.config import resolve_config
+    from occrwkv.train import TrainingSetupError
+
+    full = train("occrwkv", "tiny", data, tmp_path / "full", epochs=1, batch_size=1, seed=0, max_steps=1,
+                 progress=False)
+    no_sem = resolve_config("tiny").replace(use_sem_rwkv=False)
+    source = occrwkv.load_checkpoint(tmp_path / "full" / "last.pt").state_dict()
+    kept = set(occrwkv.build("occrwkv", no_sem).state_dict())
+    assert full.step == 1 and kept < set(source)
+    r = train("occrwkv", no_sem, data, tmp_path / "v", epochs=1, batch_size=1, seed=0, max_steps=1,
+              init_from=tmp_path / "full" / "last.pt", progress=False)
+    meta = occrwkv.load_checkpoint(tmp_path / "v" / "last.pt").checkpoint_meta
+    assert r.step == 1 and meta["init_dropped_tensors"] == len(set(source) - kept) > 0
+    with pytest.raises(TrainingSetupError, match="tensors missing"):
+        train("occrwkv", "tiny", data, tmp_path / "back", epochs=1, batch_size=1, max_steps=1,
+              init_from=tmp_path / "v" / "last.pt", progress=False)
+    args = build_parser().parse_args(["train", "--data", "d", "--out", "o", "--max-steps", "7"])
+    assert train_config_of(args).max_steps == 7

@@ -14,7 +14,7 @@ from occnav.mapping import TRAINED_INPUT_MODES
 CLI_DEFAULTS = {"epochs": 80}
 # flags that set a TrainConfig field of the same name (parsed with default None: "not given")
 _FIELD_FLAGS = ("resume", "epochs", "batch_size", "lr", "lr_decay", "seed", "workers", "time_limit_min",
-                "max_frames", "val_every", "init_from", "val_frames", "val_every_steps", "device", "log",
+                "max_frames", "max_steps", "val_every", "init_from", "val_frames", "val_every_steps", "device", "log",
                 "hidden_obstacle_weight", "hidden_pos_weight", "input_mode")
 
 
@@ -38,6 +38,8 @@ def register(subparsers) -> None:
     p.add_argument("--time-limit-min", type=float, default=None,
                    help="stop cleanly after this many minutes (resumable mid-epoch)")
     p.add_argument("--max-frames", type=int, default=None, help="use only the first N frames per split")
+    p.add_argument("--max-steps", type=int, default=None,
+                   help="stop after this many optimiser steps (a budget in steps, not minutes)")
     p.add_argument("--val-every", type=int, default=None, help="validate every N epochs")
     p.add_argument("--init-from", type=Path, default=None,
                    help="start from this checkpoint's weights with a fresh optimiser (e.g. the shipped "
