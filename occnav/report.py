@@ -362,8 +362,8 @@ def geo_note(summary: list[dict]) -> str:
              for s in summary if s["perception"] != "none" and math.isfinite(s.get("time_geo_ratio", math.nan))]
     if not cells:
         return ""
-    return ("\nGeometric means of the per-pair ratios to `none` (each pair counts once, so one long flight "
-            f"cannot decide them), time / energy: {'; '.join(cells)}.\n")
+    return ("\nGeometric means of the per-pair ratios to `none` (each (world, seed) pair counts once, "
+            f"whatever its size), time / energy: {'; '.join(cells)}.\n")
 
 
 def recovery_note(summary: list[dict]) -> str:
