@@ -9,6 +9,7 @@ CPU thread each, `--jobs` at a time (resumable: a rerun continues unfinished run
 the validation row of each run's last epoch (`epochs.csv`, scored by `occrwkv.train.validate`,
 the same metrics as `occnav eval`) with the parameter count of each variant. `--frames` caps the
 validation split too (the synthetic one has 224 frames: 900 keeps all of them).
+`--table-only --out docs/results/runs/ablation_s15` rebuilds session 15's table from its logs.
 
 From a trained model (`--init-from CKPT --steps N`): every variant, the full one included, starts
 from CKPT's weights for all it keeps (a variant without a block family drops those blocks' weights)
@@ -16,7 +17,8 @@ and trains N steps with a fresh optimiser, so they differ only in the blocks and
 steps. This answers "does the trained model need these blocks" at a CPU budget where training each
 from scratch would not get far (the paper trained each from scratch on SemanticKITTI). `--input-mode`,
 `--lr`, `--val-frames` and `--val-every-steps` pass through to `occnav train`; the table is then the
-last validation row of each run (its `last.pt`, not the best one: the same step for every variant).
+last validation row of each run (its `last.pt`, not the best one: the same step for every variant),
+beside a "step 0" row: CKPT's weights with the variant's blocks dropped, before any training.
 """
 from __future__ import annotations
 
@@ -101,6 +103,8 @@ def step0_metrics(args, config: str, out: Path) -> dict:
     path = out / "step0.csv"
     if path.is_file():
         return next(csv.DictReader(open(path, newline="")))
+    if not (args.data / "splits.yaml").is_file():
+        raise SystemExit(f"ablation: {path} is not there and {args.data} has no splits.yaml to score step 0 on")
     import numpy as np
 
     import occrwkv
@@ -178,7 +182,7 @@ def main() -> int:
     ap.add_argument("--table", type=Path, default=None, help="also write the markdown table here")
     ap.add_argument("--table-only", action="store_true", help="do not train, only tabulate the runs")
     args = ap.parse_args()
-    if not (args.data / "splits.yaml").is_file():
+    if not args.table_only and not (args.data / "splits.yaml").is_file():
         print(f"ablation: {args.data}: no splits.yaml (make one with `occnav dataset`)", file=sys.stderr)
         return 2
     if args.frames < 1 or args.epochs < 1 or args.jobs < 1 or (args.steps is not None and args.steps < 1):

@@ -12,6 +12,9 @@ Statistics (documented choices):
   mean log(x_module / x_none) over the same pairs, with a bootstrap interval over the pairs. A
   ratio of sums weighs each pair by its size, so one long flight can decide it; here each pair
   counts once. The validation rules (docs/results/rule*.txt) decide on these.
+- By family (`by_family.md`): the same paired ratios (and geometric means) within each world family,
+  with the takeoffs of both sides: a flight costs several times a drive, so a family where one
+  module takes off once more can double its ratio.
 - Common pairs (bars.png, `n_common_pairs`, `*_ratio_common*`): the same paired ratios to
   `none`, but over only the (world, seed) pairs that EVERY module finished successfully,
   overall and per world, so all modules are compared on the same runs; each module's success
@@ -579,13 +582,48 @@ def load_rows_or_fail(path: str | Path) -> list[dict]:
     return rows
 
 
+def family_table(rows: list[dict]) -> str:
+    """Paired time / energy ratios to `none` (ratio of sums, geometric mean) per world family and
+    module, with the pairs and takeoffs behind them: where a module pays off and where a few
+    flights decide the ratio. Empty when the rows have no `none` or no family."""
+    fams = sorted({r.get("family") for r in rows if r.get("family")})
+    by_mod = defaultdict(list)
+    for r in rows:
+        by_mod[r.get("perception", "?")].append(r)
+    if not fams or "none" not in by_mod or len(by_mod) < 2:
+        return ""
+    base = {_pair_key(r): r for r in by_mod["none"] if r.get("success")}
+    lines = ["| family | module | pairs | time / none | energy / none | geo-mean time / energy | takeoffs (module / none) |",
+             "|---|---|---|---|---|---|---|"]
+    for fam in fams:
+        for mod in _module_order(by_mod):
+            if mod == "none":
+                continue
+            pairs = [(r, base[_pair_key(r)]) for r in by_mod[mod]
+                     if r.get("family") == fam and r.get("success") and _pair_key(r) in base]
+            if not pairs:
+                continue
+            cells = [fam, mod, str(len(pairs))]
+            for field in ("movement_time_s", "energy_j"):
+                cells.append(_ci(*paired_ratio([p[field] for p, _ in pairs], [q[field] for _, q in pairs])))
+            g = [geo_ratio([p[f] for p, _ in pairs], [q[f] for _, q in pairs])[0] for f in ("movement_time_s", "energy_j")]
+            cells.append(f"{_fmt(g[0])} / {_fmt(g[1])}")
+            cells.append(f"{sum(p.get('takeoffs') or 0 for p, _ in pairs)} / {sum(q.get('takeoffs') or 0 for _, q in pairs)}")
+            lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def build_report(directory: str | Path, plots: bool = True) -> str:
-    """Write table.md, table.tex, summary.csv and the plots into DIR; return the markdown table."""
+    """Write table.md, table.tex, summary.csv, by_family.md and the plots into DIR; return the
+    markdown table."""
     d = Path(directory)
     rows = load_rows_or_fail(d / "trials.jsonl")
     summary = summarize(rows)
     md = markdown_table(summary)
     (d / "table.md").write_text(md, encoding="utf-8")
+    fam = family_table(rows)
+    if fam:
+        (d / "by_family.md").write_text(fam, encoding="utf-8")
     (d / "table.tex").write_text(latex_table(summary), encoding="utf-8")
     write_summary_csv(summary, d / "summary.csv")
     if plots and summary:

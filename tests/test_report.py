@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from occnav.report import build_report, geo_ratio, load_rows, markdown_table, paired_ratio, summarize
+from occnav.report import build_report, family_table, geo_ratio, load_rows, markdown_table, paired_ratio, summarize
 
 T975_3 = 3.182446305284263  # Student t, 0.975 quantile, 3 degrees of freedom
 PAIRS = [("a.yaml", 0), ("a.yaml", 1), ("b.yaml", 0), ("b.yaml", 1)]
@@ -121,3 +121,17 @@ def test_the_geometric_mean_counts_each_pair_once():
     occ = next(s for s in summary if s["perception"] == "occrwkv")
     assert occ["energy_geo_ratio"] == pytest.approx(g)
     assert f"occrwkv {g:.2f} [" in markdown_table(summary)
+
+
+def test_the_family_table_pairs_each_family_alone_and_counts_takeoffs():
+    rows = []
+    for fam, f_time, f_energy, up in (("forest", 1.0, 3.0, 1), ("wall-pillars", 0.5, 0.8, 0)):
+        for seed in (0, 1):
+            for mod, t, e, k in (("none", 100.0, 1000.0, 0), ("occrwkv", 100.0 * f_time, 1000.0 * f_energy, up)):
+                rows.append({"key": f"{fam}{seed}{mod}", "world": f"{fam}:1", "family": fam, "seed": seed,
+                             "perception": mod, "success": True, "movement_time_s": t, "energy_j": e, "takeoffs": k})
+    lines = {tuple(c.strip() for c in line.split("|")[1:3]): line for line in family_table(rows).splitlines()[2:]}
+    assert set(lines) == {("forest", "occrwkv"), ("wall-pillars", "occrwkv")}
+    assert "| 2 | 1.00 [1.00, 1.00] | 3.00 [3.00, 3.00] | 1.00 / 3.00 | 2 / 0 |" in lines[("forest", "occrwkv")]
+    assert "| 0.50 [0.50, 0.50] | 0.80 [0.80, 0.80] |" in lines[("wall-pillars", "occrwkv")]
+    assert family_table([r for r in rows if r["perception"] == "occrwkv"]) == ""   # no `none` to pair with
