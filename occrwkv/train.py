@@ -301,6 +301,9 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
     if init_from is not None and not resume:
         source = occrwkv.load_checkpoint(init_from, expect_model=model_name)
         init_dropped = _load_shared_weights(model, source.state_dict(), init_from, model_name, cfg.name)
+        if init_dropped and progress and info.is_main:  # said, so that a wrong config is not a silent loss
+            print(f"init-from {init_from}: {init_dropped} of its tensors are not in the {cfg.name!r} config "
+                  "and were dropped (an ablated variant keeps the rest)", flush=True)
     model.to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=lr, betas=(0.9, 0.999), weight_decay=0.0)
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda e: lr_decay ** e)

@@ -5,15 +5,7 @@ import pytest
 from occnav.bench import Experiment, check_perception, load_experiment, run_bench
 from occnav.errors import ConfigError
 from occnav.perception import REGISTRY, is_labelled, parse_name
-from occnav.trial import TrialConfig
-
-TINY = TrialConfig(lidar_h_res=120, lidar_rate_hz=5.0, time_limit_s=30.0, planner_iterations=200)
-EMPTY = """name: small-empty
-bounds: [-4, -3, 4, 3]
-start: [-3.0, 0.0]
-goal: [3.0, 0.0]
-objects: []
-"""
+from test_bench import EMPTY, TINY  # the sweep tests' small world and fast trial
 
 
 def test_a_label_names_the_same_module():
