@@ -12,7 +12,8 @@ def _families(text: str) -> tuple[str, ...]:
 _FLAGS = {"families": "--families", "worlds": "--worlds", "frames_per_world": "--frames-per-world",
           "seed": "--seed", "val_worlds": "--val-worlds", "test_worlds": "--test-worlds",
           "test_family": "--test-family", "lidar": "--lidar", "azimuth_steps": "--azimuth-steps",
-          "fly_fraction": "--fly-fraction", "goal_facing_fraction": "--goal-facing-fraction"}
+          "fly_fraction": "--fly-fraction", "goal_facing_fraction": "--goal-facing-fraction",
+          "route_scan_spacing_m": "--route-scan-spacing", "route_scan_h_res": "--route-scan-h-res"}
 
 
 def register(subparsers) -> None:
@@ -44,6 +45,12 @@ def register(subparsers) -> None:
                    help="cast all 360 deg (default: only the half revolution facing the grid)")
     p.add_argument("--fly-fraction", type=float, default=0.25,
                    help="fraction of frames flown where driving would be possible (default 0.25)")
+    p.add_argument("--route-scan-spacing", type=float, default=None, metavar="M",
+                   help="also scan every M metres along each route with the trial's mapping LiDAR and write the "
+                        "voxels they hit (route_cells.npz), so that the accumulated input of a frame is as dense "
+                        "as a trial's map (default: none)")
+    p.add_argument("--route-scan-h-res", type=int, default=600,
+                   help="azimuth steps of the route scans (default 600, the benchmark's mapping LiDAR)")
     p.add_argument("--resume", action="store_true",
                    help="keep sequences that an interrupted run with the same parameters finished")
     p.add_argument("--no-progress", action="store_true")
@@ -64,6 +71,7 @@ def run(args) -> int:
         test_family=args.test_family, lidar=args.lidar, azimuth_steps=args.azimuth_steps,
         fly_fraction=args.fly_fraction, full_scan=args.full_scan,
         goal_facing_fraction=args.goal_facing_fraction,
+        route_scan_spacing_m=args.route_scan_spacing, route_scan_h_res=args.route_scan_h_res,
     )
     try:  # here, to name the flags: generate_dataset checks the same config again
         validate(config)

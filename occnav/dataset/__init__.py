@@ -38,6 +38,13 @@ grids of the `nav` config (`occnav.grid.NAV_GRID`) at that pose:
 - `poses.txt`: world <- sensor pose per frame (3x4 row-major, absolute world frame, not
   relative to the first frame as KITTI's). `calib.txt`: `Tr` = identity (the "camera" is
   the LiDAR) and P0..P3 = [I | 0] placeholders so that KITTI tools parse the file.
+- `route_cells.npz` (only with `route_scan_spacing_m`, `--route-scan-spacing`): the world voxels
+  that the trial's mapping LiDAR hits from every `route_scan_spacing_m` along each route chain,
+  each with the first frame whose accumulated input holds it (`route_scans`; read by
+  `occrwkv.data.accumulate`). A trial's map is fed a scan every ~0.1 m; without these cells a
+  frame's accumulated input holds only the scans of the frames before it, metres apart: about
+  40 % of the voxels a trial gives the network there (measured on two worlds: 0.1 m route scans
+  2.6x the voxels of none, 0.2 m 0.95x those of 0.1 m; README, training section).
 
 `DIR/splits.yaml` holds the sequences of each split: train and val worlds come from the
 training families with disjoint seed ranges (val seeds are never used in training), test
@@ -60,8 +67,8 @@ the same files byte for byte.
 Modules: `config` (DatasetConfig, validate, the seed rule, SequenceTask, DatasetSummary),
 `splits` (plan_sequences), `routes` (the route map on `occnav.world.connectivity`, Dijkstra
 routes), `poses` (sample_poses, sequence_poses), `frames` (one scan's grids, distance bands),
-`writer` (frame files, calib, splits.yaml, dataset.yaml), `generate` (a sequence, the dataset,
-the process pool).
+`writer` (frame files, calib, splits.yaml, dataset.yaml), `route_scans` (the mapping scans between
+frames), `generate` (a sequence, the dataset, the process pool).
 """
 from __future__ import annotations
 

@@ -50,6 +50,9 @@ class DatasetConfig:
     mount_z_m: float | None = None     # None: the LiDAR preset's mount height
     ray_step_m: float | None = None    # None: half a voxel
     goal_facing_fraction: float = 0.25 # start -> goal route frames heading at the goal
+    # route scans between frames (`occnav.dataset.route_scans`): None = none, as before
+    route_scan_spacing_m: float | None = None
+    route_scan_h_res: int = 600        # the mapping LiDAR's azimuth steps of `experiments/table3.yaml`
 
     @property
     def n_val(self) -> int:
@@ -131,6 +134,10 @@ def validate(config: DatasetConfig) -> None:
         bad("lidar", f"unknown preset {config.lidar!r} (known: {', '.join(LIDAR_PRESETS)})")
     if config.azimuth_steps is not None and config.azimuth_steps < 8:
         bad("azimuth_steps", "must be at least 8")
+    if config.route_scan_spacing_m is not None and not config.route_scan_spacing_m > 0:
+        bad("route_scan_spacing_m", f"must be positive (or left out for no route scans), got {config.route_scan_spacing_m}")
+    if config.route_scan_h_res < 8:
+        bad("route_scan_h_res", "must be at least 8")
     for name in ("fly_fraction", "goal_facing_fraction"):
         if not 0.0 <= getattr(config, name) <= 1.0:
             bad(name, "must be in [0, 1]")

@@ -26,16 +26,21 @@ class Frame:
     sensor_height_m: float
 
 
-def make_lidar(config: DatasetConfig):
-    """The preset at `azimuth_steps`, one ray thread (a pool runs one world per core); a
-    `mount_z_m` override replaces the preset's mount height."""
+def preset_lidar(config: DatasetConfig, h_res: int | None):
+    """The config's preset at `h_res` azimuth steps (None: the preset's), one ray thread (a pool
+    runs one world per core); a `mount_z_m` override replaces the preset's mount height."""
     from occnav import lidar as L
 
     preset = {"vlp16": L.VLP16, "hdl64": L.HDL64}[config.lidar]
-    changes = {"h_res": config.azimuth_steps or preset.h_res, "num_threads": 1}
+    changes = {"h_res": h_res or preset.h_res, "num_threads": 1}
     if config.mount_z_m is not None:
         changes["mount"] = (preset.mount[0], preset.mount[1], float(config.mount_z_m))
-    lidar = L.Lidar(dataclasses.replace(preset, **changes))
+    return L.Lidar(dataclasses.replace(preset, **changes))
+
+
+def make_lidar(config: DatasetConfig):
+    """The frames' LiDAR: the preset at `azimuth_steps`."""
+    lidar = preset_lidar(config, config.azimuth_steps)
     if not config.full_scan:
         # Only the half facing the grid (x >= 0) can hit a grid voxel: casting the other half
         # would double the ray time for points every loader crops away.

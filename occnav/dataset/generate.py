@@ -16,6 +16,7 @@ from occnav import parallel
 from occnav.dataset.config import DatasetConfig, DatasetSummary, SequenceTask, config_dict, validate
 from occnav.dataset.frames import band_counts, distance_bands, make_lidar, scan_frame
 from occnav.dataset.poses import sequence_poses
+from occnav.dataset.route_scans import FILE as ROUTE_CELLS
 from occnav.dataset.splits import plan_sequences
 from occnav.dataset.writer import write_frame, write_metadata, write_sequence_files
 from occnav.errors import OccNavError
@@ -37,8 +38,9 @@ def _matching_stamp(stamp_path: Path, task: SequenceTask, config: DatasetConfig)
 
 
 def _scan_sequence(spec, task: SequenceTask, config: DatasetConfig, poses: np.ndarray, seq_dir: Path,
-                   progress=None) -> tuple[list, list, int, np.ndarray]:
-    """Scan and write every frame: (sensor poses, sensor heights, points, band counts)."""
+                   progress=None, chains=None) -> tuple[list, list, int, np.ndarray]:
+    """Scan and write every frame, and the route scans of `chains` when the config asks for
+    them: (sensor poses, sensor heights, points, band counts)."""
     import pybullet as p
 
     from occnav.world.build import build_world
@@ -61,9 +63,28 @@ def _scan_sequence(spec, task: SequenceTask, config: DatasetConfig, poses: np.nd
             n_points += len(fr.points)
             if progress is not None:
                 progress(1)
+        if config.route_scan_spacing_m:
+            _scan_routes(spec, task, config, chains, cid, built.body_class, seq_dir)
     finally:
         p.disconnect(cid)
     return sensor_poses, heights, n_points, counts
+
+
+def _scan_routes(spec, task: SequenceTask, config: DatasetConfig, chains, cid: int, body_class, seq_dir: Path) -> None:
+    from occnav.dataset import route_scans as R
+    from occnav.dataset.routes import route_map
+
+    rmap = route_map(spec, config)
+    lidar = R.make_route_lidar(config)
+    voxel_m, z0_m = float(config.grid.voxel_m), float(config.grid.lims[2][0])
+    rng = np.random.default_rng([task.world_seed, 3])   # not the frames' draws: they stay as they were
+    cells, frames = [np.zeros((0, 3), np.int64)], [np.zeros(0, np.int64)]
+    for route, arcs, ids in chains:
+        rposes, owners = R.route_scan_poses(rmap, route, arcs, ids, config)
+        c, f = R.scan_route_cells(cid, lidar, body_class, rposes, owners, voxel_m, z0_m, rng)
+        cells.append(c)
+        frames.append(f)
+    R.write_route_cells(seq_dir, np.concatenate(cells), np.concatenate(frames), voxel_m, z0_m)
 
 
 def generate_sequence(task: SequenceTask, config: DatasetConfig, out: Path, progress=None,
@@ -86,12 +107,14 @@ def generate_sequence(task: SequenceTask, config: DatasetConfig, out: Path, prog
     for kind in ("velodyne", "labels", "voxels"):   # no stale frames of an earlier run
         if (seq_dir / kind).is_dir():
             shutil.rmtree(seq_dir / kind)
+    (seq_dir / ROUTE_CELLS).unlink(missing_ok=True)
     spec = generate(task.family, task.world_seed)
     seq_dir.mkdir(parents=True, exist_ok=True)
     save_world(spec, seq_dir / "world.yaml")
     rng = np.random.default_rng([task.world_seed, 1])
-    poses = sequence_poses(spec, config, task.frames, rng)
-    sensor_poses, heights, n_points, counts = _scan_sequence(spec, task, config, poses, seq_dir, progress)
+    chains: list = []
+    poses = sequence_poses(spec, config, task.frames, rng, chains=chains)
+    sensor_poses, heights, n_points, counts = _scan_sequence(spec, task, config, poses, seq_dir, progress, chains)
     write_sequence_files(seq_dir, sensor_poses, heights)
     result = {"name": task.name, "frames": len(poses), "points": n_points,
               "flying": int(np.sum(poses[:, 2] > 0)), "bands": counts.tolist()}

@@ -9,11 +9,12 @@ from occnav.dataset.routes import RouteMap, random_route, route_map, shortest_ro
 
 
 def sample_poses(rmap: RouteMap, routes: list[np.ndarray], counts: list[int], config: DatasetConfig,
-                 rng: np.random.Generator, goals: list | None = None) -> np.ndarray:
+                 rng: np.random.Generator, goals: list | None = None, arcs: list | None = None) -> np.ndarray:
     """[K, 4] robot poses (x, y, z, yaw) along the routes: stratified in arc length, offset
     across the route, heading along it with noise (or, for a `goal_facing_fraction` of the poses
     of a route with a goal in `goals`, towards that goal); flying where the route flies and for a
-    `fly_fraction` of the rest."""
+    `fly_fraction` of the rest. `arcs`, if given, receives each route's arc lengths of its poses
+    (ascending), where route scans (`occnav.dataset.route_scans`) place the poses before them."""
     from occnav.world import connectivity as C
 
     out = []
@@ -21,11 +22,15 @@ def sample_poses(rmap: RouteMap, routes: list[np.ndarray], counts: list[int], co
     goals = goals if goals is not None else [None] * len(routes)
     for route, k, goal in zip(routes, counts, goals):
         if k == 0:
+            if arcs is not None:
+                arcs.append(np.zeros(0))
             continue
         seg = np.hypot(*np.diff(route, axis=0).T) if len(route) > 1 else np.zeros(0)
         s = np.concatenate([[0.0], np.cumsum(seg)])
         length = s[-1]
         s_k = (np.arange(k) + rng.random(k)) / k * length
+        if arcs is not None:
+            arcs.append(s_k)
         for sk in s_k:
             p = np.array([np.interp(sk, s, route[:, 0]), np.interp(sk, s, route[:, 1])])
             a = np.array([np.interp(sk - 1.0, s, route[:, 0]), np.interp(sk - 1.0, s, route[:, 1])])
@@ -68,8 +73,11 @@ def frame_layout(frames: int, extra_route: bool) -> tuple[int, int, int]:
     return n_start, n_main, rest - n_main
 
 
-def sequence_poses(spec, config: DatasetConfig, frames: int, rng: np.random.Generator) -> np.ndarray:
-    """[K, 4] robot poses: most along the start -> goal route, the rest along a random route."""
+def sequence_poses(spec, config: DatasetConfig, frames: int, rng: np.random.Generator,
+                   chains: list | None = None) -> np.ndarray:
+    """[K, 4] robot poses: most along the start -> goal route, the rest along a random route.
+    `chains`, if given, receives one (route [M, 2], arc lengths of its frames, frame indices)
+    per route, in frame order (the start frame, at arc 0, opens the first)."""
     rmap = route_map(spec, config)
     main = shortest_route(rmap, spec.start, spec.goal)
     # the generators guarantee a route; without one, stay at the start (never inside a wall)
@@ -78,7 +86,15 @@ def sequence_poses(spec, config: DatasetConfig, frames: int, rng: np.random.Gene
     if extra is not None:
         routes.append(extra)
     n_start, n_main, n_extra = frame_layout(frames, extra is not None)
-    poses = sample_poses(rmap, routes, [n_main, n_extra], config, rng, goals=[spec.goal, None])
+    arcs: list = []
+    poses = sample_poses(rmap, routes, [n_main, n_extra], config, rng, goals=[spec.goal, None], arcs=arcs)
+    if chains is not None:
+        first = n_start
+        for i, (route, s_k) in enumerate(zip(routes, arcs)):
+            lead = n_start if i == 0 else 0          # the start frame heads the main route's chain
+            s_all = np.concatenate([np.zeros(lead), s_k])
+            chains.append((route, s_all, np.arange(first - lead, first + len(s_k))))
+            first += len(s_k)
     if n_start:
         yaw0 = float(np.arctan2(spec.goal[1] - spec.start[1], spec.goal[0] - spec.start[0]))
         yaw0 += float(rng.normal(0.0, 0.1))

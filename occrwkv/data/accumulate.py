@@ -23,6 +23,13 @@ the frames along the start -> goal route, then those along one random route
 (`occnav.dataset.poses.sequence_poses`: ceil(0.6 (n - 1)) route frames for n >= 4 frames);
 `synthetic_chains` restates that layout (occrwkv never imports occnav; a test checks the two
 agree). Sequences without a `generation.yaml` (real SemanticKITTI drives) are one chain.
+
+Route scans: a trial scans every ~0.1 m, the frames of a chain lie metres apart. A sequence
+generated with `occnav dataset --route-scan-spacing` also holds `route_cells.npz`, the world
+voxels that the mapping scans along its routes hit (`cells` [M, 3] int32 world voxel indices
+of `voxel_m` from (0, 0, `z0_m`), and `frame` [M] the first frame whose input holds each),
+and frame k's input then holds the cells of its chain's frames up to k as well: as dense as
+the map a trial's robot has when it reaches that pose.
 """
 from __future__ import annotations
 
@@ -56,6 +63,25 @@ def chain_of(frames: list[str], synthetic: bool) -> dict[str, list[str]]:
     return out
 
 
+ROUTE_CELLS = "route_cells.npz"   # written by occnav.dataset.route_scans (same name; a test checks)
+
+
+def _read_route_cells(path: Path):
+    """(cells [M, 3] int64, frame [M] int64, voxel_m, z0_m) of a sequence's route scans, or None."""
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path) as z:
+            cells = z["cells"].astype(np.int64).reshape(-1, 3)
+            owner = z["frame"].astype(np.int64).reshape(-1)
+            voxel_m, z0_m = float(z["voxel_m"]), float(z["z0_m"])
+    except (OSError, ValueError, KeyError) as err:
+        raise io.SSCDataError(path, None, f"unreadable route cells ({err})") from None
+    if len(cells) != len(owner) or not voxel_m > 0:
+        raise io.SSCDataError(path, None, f"{len(cells)} cells but {len(owner)} frame ids, voxel_m {voxel_m}")
+    return cells, owner, voxel_m, z0_m
+
+
 class Accumulator:
     """Accumulated occupancy of a sequence's frames (one per sequence, cached poses)."""
 
@@ -70,6 +96,7 @@ class Accumulator:
         self.heights = io.read_sensor_heights(heights) if heights.is_file() else np.zeros(len(poses))
         frames = io.list_frames(self.root, sequence, "voxels", ".bin")
         self.chains = chain_of(frames, synthetic=(seq_dir / "generation.yaml").is_file())
+        self.route = _read_route_cells(seq_dir / ROUTE_CELLS)
 
     def _pose(self, frame: str) -> np.ndarray:
         i = int(frame)
@@ -88,6 +115,10 @@ class Accumulator:
             pts = io.read_points(io.frame_path(self.root, self.sequence, "velodyne", f, ".bin"))[:, :3]
             P = self._pose(f)
             world.append(pts.astype(np.float64) @ P[:3, :3].T + P[:3, 3])
+        if self.route is not None:
+            cells, owner, rv, z0 = self.route
+            mine = np.isin(owner, np.array([int(f) for f in self.chains[frame]], dtype=np.int64))
+            world.append((cells[mine] + 0.5) * rv + np.array([0.0, 0.0, z0]))
         pts_w = np.concatenate(world) if world else np.zeros((0, 3))
         # the world map's voxels: x, y from 0, z from the grid's floor (keeps the ground layer)
         origin = np.array([0.0, 0.0, lo[2]])
