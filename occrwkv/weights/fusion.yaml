@@ -1,10 +1,10 @@
 occrwkv_nav.pt:
-  chosen_on: val split of data/synth2 (168 frames, accumulated input)
+  chosen_on: val split of data/synth3 (168 frames, accumulated input)
   criterion: the lowest threshold at which the obstacle voxels added to the input
     reach precision 0.5 (occrwkv.fusion)
-  p_obstacle_min: 0.8
-  precision: 0.5079
-  recall: 0.0592
+  p_obstacle_min: 0.7
+  precision: 0.5004
+  recall: 0.0872
 occrwkv_nav_abl_full.pt:
   chosen_on: val split of data/synth2 (168 frames, accumulated input)
   criterion: the lowest threshold at which the obstacle voxels added to the input
