@@ -37,9 +37,8 @@ def test_route_scans_leave_the_frames_as_they_were(pair):
         if f.is_file() and rel.name not in ("dataset.yaml", "generation.yaml"):
             assert (routed / rel).read_bytes() == f.read_bytes(), rel
     seqs = [d for d in (routed / "sequences").iterdir() if d.is_dir()]
-    assert seqs and all((d / R.FILE).is_file() for d in seqs)
-    assert not any((d / R.FILE).exists() for d in (plain / "sequences").iterdir())
-    assert R.FILE == accumulate.ROUTE_CELLS
+    assert seqs and all((d / accumulate.ROUTE_CELLS).is_file() for d in seqs)
+    assert not any((d / accumulate.ROUTE_CELLS).exists() for d in (plain / "sequences").iterdir())
 
 
 def test_route_cells_make_the_accumulated_input_denser(pair):
@@ -48,7 +47,7 @@ def test_route_cells_make_the_accumulated_input_denser(pair):
     a = SSCDataset(plain, "train", geo, input_mode="accumulated")
     b = SSCDataset(routed, "train", geo, input_mode="accumulated")
     assert len(a) == len(b) == 5
-    with np.load(routed / "sequences" / a.frames[0][0] / R.FILE) as z:
+    with np.load(routed / "sequences" / a.frames[0][0] / accumulate.ROUTE_CELLS) as z:
         owners = set(z["frame"].tolist())
     assert owners and owners <= {1, 2, 3, 4}            # never the start frame, which is at arc 0
     grew = []
@@ -68,7 +67,7 @@ def test_route_cells_are_the_trial_maps_voxels(tmp_path):
     extra = [_scan_points(rng, p, n=200) for p in between]
     cells = np.concatenate([R.world_cells(pts, pose_matrix(*p), GRID.voxel_m, GRID.lims[2][0])
                             for pts, p in zip(extra, between)])
-    R.write_route_cells(io.sequence_dir(tmp_path, "00"), cells, np.full(len(cells), 1), GRID.voxel_m,
+    accumulate.write_route_cells(io.sequence_dir(tmp_path, "00"), cells, np.full(len(cells), 1), GRID.voxel_m,
                         GRID.lims[2][0])
     ds = SSCDataset(tmp_path, "train", GridGeometry.of(GRID), input_mode="accumulated")
     vmap = VoxelMap((-10.0, -10.0, 10.0, 10.0), MapConfig(input_mode="accumulated"))
@@ -100,7 +99,7 @@ def ds_plain(root):
     copy = Path(str(root) + "_plain")
     if not copy.exists():
         shutil.copytree(root, copy)
-        (io.sequence_dir(copy, "00") / R.FILE).unlink()
+        (io.sequence_dir(copy, "00") / accumulate.ROUTE_CELLS).unlink()
     return SSCDataset(copy, "train", GridGeometry.of(GRID), input_mode="accumulated")
 
 
@@ -114,6 +113,6 @@ def test_bad_route_cells_and_spacing_are_one_line_errors(tmp_path, capsys):
     assert "--route-scan-spacing" in err and "must be positive" in err and "Traceback" not in err
     rng = np.random.default_rng(1)
     _write_sequence(tmp_path, [_scan_points(rng, p) for p in POSES], generated=True)
-    (io.sequence_dir(tmp_path, "00") / R.FILE).write_bytes(b"not a zip")
+    (io.sequence_dir(tmp_path, "00") / accumulate.ROUTE_CELLS).write_bytes(b"not a zip")
     with pytest.raises(io.SSCDataError, match="route_cells.npz.*unreadable"):
         SSCDataset(tmp_path, "train", GridGeometry.of(GRID), input_mode="accumulated").load(1)

@@ -16,11 +16,11 @@ from occnav import parallel
 from occnav.dataset.config import DatasetConfig, DatasetSummary, SequenceTask, config_dict, validate
 from occnav.dataset.frames import band_counts, distance_bands, make_lidar, scan_frame
 from occnav.dataset.poses import sequence_poses
-from occnav.dataset.route_scans import FILE as ROUTE_CELLS
 from occnav.dataset.splits import plan_sequences
 from occnav.dataset.writer import write_frame, write_metadata, write_sequence_files
 from occnav.errors import OccNavError
 from occrwkv.data import io as kio
+from occrwkv.data.accumulate import ROUTE_CELLS, write_route_cells
 
 
 # ---------------------------------------------------------------------------------------
@@ -84,7 +84,7 @@ def _scan_routes(spec, task: SequenceTask, config: DatasetConfig, chains, cid: i
         c, f = R.scan_route_cells(cid, lidar, body_class, rposes, owners, voxel_m, z0_m, rng)
         cells.append(c)
         frames.append(f)
-    R.write_route_cells(seq_dir, np.concatenate(cells), np.concatenate(frames), voxel_m, z0_m)
+    write_route_cells(seq_dir, np.concatenate(cells), np.concatenate(frames), voxel_m, z0_m)
 
 
 def generate_sequence(task: SequenceTask, config: DatasetConfig, out: Path, progress=None,

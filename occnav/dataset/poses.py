@@ -8,6 +8,28 @@ from occnav.dataset.config import DatasetConfig
 from occnav.dataset.routes import RouteMap, random_route, route_map, shortest_route
 
 
+def arc_lengths(route: np.ndarray) -> np.ndarray:
+    """[M] arc length of each vertex of a route [M, 2] from its start."""
+    seg = np.hypot(*np.diff(route, axis=0).T) if len(route) > 1 else np.zeros(0)
+    return np.concatenate([[0.0], np.cumsum(seg)])
+
+
+def route_point(route: np.ndarray, s: np.ndarray, arc: float) -> tuple[np.ndarray, np.ndarray]:
+    """(xy at arc length `arc`, the route's direction there: the chord from 1 m before to 1 m after)."""
+    def at(a):
+        return np.array([np.interp(a, s, route[:, 0]), np.interp(a, s, route[:, 1])])
+    return at(arc), at(arc + 1.0) - at(arc - 1.0)
+
+
+def flight_z(rmap: RouteMap, ij, alt: float, config: DatasetConfig) -> float:
+    """Robot z flying `alt` above the column `ij`'s obstacles: at least the connectivity rules'
+    clearance, at most `max_robot_z_m`."""
+    from occnav.world import connectivity as C
+
+    top = float(rmap.top_m[ij] if rmap.fly_safe[ij] else rmap.top_route_m[ij])
+    return float(min(max(top + alt, top + C.FLY_CLEARANCE_M), config.max_robot_z_m))
+
+
 def sample_poses(rmap: RouteMap, routes: list[np.ndarray], counts: list[int], config: DatasetConfig,
                  rng: np.random.Generator, goals: list | None = None, arcs: list | None = None) -> np.ndarray:
     """[K, 4] robot poses (x, y, z, yaw) along the routes: stratified in arc length, offset
@@ -15,8 +37,6 @@ def sample_poses(rmap: RouteMap, routes: list[np.ndarray], counts: list[int], co
     of a route with a goal in `goals`, towards that goal); flying where the route flies and for a
     `fly_fraction` of the rest. `arcs`, if given, receives each route's arc lengths of its poses
     (ascending), where route scans (`occnav.dataset.route_scans`) place the poses before them."""
-    from occnav.world import connectivity as C
-
     out = []
     lo, hi = config.fly_altitude_m
     goals = goals if goals is not None else [None] * len(routes)
@@ -25,17 +45,13 @@ def sample_poses(rmap: RouteMap, routes: list[np.ndarray], counts: list[int], co
             if arcs is not None:
                 arcs.append(np.zeros(0))
             continue
-        seg = np.hypot(*np.diff(route, axis=0).T) if len(route) > 1 else np.zeros(0)
-        s = np.concatenate([[0.0], np.cumsum(seg)])
+        s = arc_lengths(route)
         length = s[-1]
         s_k = (np.arange(k) + rng.random(k)) / k * length
         if arcs is not None:
             arcs.append(s_k)
         for sk in s_k:
-            p = np.array([np.interp(sk, s, route[:, 0]), np.interp(sk, s, route[:, 1])])
-            a = np.array([np.interp(sk - 1.0, s, route[:, 0]), np.interp(sk - 1.0, s, route[:, 1])])
-            b = np.array([np.interp(sk + 1.0, s, route[:, 0]), np.interp(sk + 1.0, s, route[:, 1])])
-            d = b - a
+            p, d = route_point(route, s, sk)
             heading = float(np.arctan2(d[1], d[0])) if np.hypot(*d) > 1e-6 else float(rng.uniform(-np.pi, np.pi))
             if goal is not None and rng.random() < config.goal_facing_fraction:
                 to_goal = np.asarray(goal, dtype=float) - p
@@ -55,10 +71,7 @@ def sample_poses(rmap: RouteMap, routes: list[np.ndarray], counts: list[int], co
             if fly and not rmap.fly_safe[ij]:    # under a canopy, say: drive
                 fly = False
             fly = fly or not rmap.drive_ok[ij]   # the route flies here
-            z = 0.0
-            if fly:
-                top = float(rmap.top_m[ij] if rmap.fly_safe[ij] else rmap.top_route_m[ij])
-                z = float(min(max(top + alt, top + C.FLY_CLEARANCE_M), config.max_robot_z_m))
+            z = flight_z(rmap, ij, alt, config) if fly else 0.0
             out.append((q[0], q[1], z, float(np.arctan2(np.sin(yaw), np.cos(yaw)))))
     return np.array(out, dtype=np.float64).reshape(-1, 4)
 

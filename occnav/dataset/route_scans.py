@@ -22,14 +22,12 @@ behind them are unchanged: the route scans draw from their own generator.
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from occnav.dataset.config import DatasetConfig
+from occnav.dataset.poses import arc_lengths, flight_z, route_point
 from occnav.dataset.routes import RouteMap
-
-FILE = "route_cells.npz"
+from occrwkv.data.accumulate import world_voxels
 
 
 def make_route_lidar(config: DatasetConfig):
@@ -43,26 +41,19 @@ def route_scan_poses(rmap: RouteMap, route: np.ndarray, frame_arcs: np.ndarray, 
                      config: DatasetConfig) -> tuple[np.ndarray, np.ndarray]:
     """([K, 4] robot poses (x, y, z, yaw), [K] the frame each one precedes) every
     `route_scan_spacing_m` along `route`, from one spacing past its start up to its last frame."""
-    from occnav.world import connectivity as C
-
     if len(frame_arcs) == 0 or len(route) < 2:
         return np.zeros((0, 4)), np.zeros(0, dtype=np.int64)
-    seg = np.hypot(*np.diff(route, axis=0).T)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
+    s = arc_lengths(route)
     step = float(config.route_scan_spacing_m)
     arcs = np.arange(step, float(frame_arcs[-1]) + 1e-9, step)
     alt = 0.5 * (config.fly_altitude_m[0] + config.fly_altitude_m[1])
     poses, owners = [], []
     for a in arcs:
-        p = np.array([np.interp(a, s, route[:, 0]), np.interp(a, s, route[:, 1])])
-        d = np.array([np.interp(a + 1.0, s, route[:, 0]), np.interp(a + 1.0, s, route[:, 1])]) - \
-            np.array([np.interp(a - 1.0, s, route[:, 0]), np.interp(a - 1.0, s, route[:, 1])])
+        p, d = route_point(route, s, a)
         yaw = float(np.arctan2(d[1], d[0])) if np.hypot(*d) > 1e-6 else 0.0
         ij = rmap.cell(p)
-        z = 0.0
-        if not rmap.drive_ok[ij]:   # the route flies here, as the frames do
-            top = float(rmap.top_m[ij] if rmap.fly_safe[ij] else rmap.top_route_m[ij])
-            z = float(min(max(top + alt, top + C.FLY_CLEARANCE_M), config.max_robot_z_m))
+        # the route flies here, as the frames do
+        z = flight_z(rmap, ij, alt, config) if not rmap.drive_ok[ij] else 0.0
         poses.append((p[0], p[1], z, yaw))
         owners.append(int(frame_ids[int(np.searchsorted(frame_arcs, a - 1e-9))]))
     return np.array(poses, dtype=np.float64), np.array(owners, dtype=np.int64)
@@ -72,7 +63,7 @@ def world_cells(points_sensor: np.ndarray, sensor_pose: np.ndarray, voxel_m: flo
     """int [N, 3] world voxel indices of a scan's points (unique)."""
     P = np.asarray(sensor_pose, dtype=np.float64)
     w = np.asarray(points_sensor[:, :3], dtype=np.float64) @ P[:3, :3].T + P[:3, 3]
-    return np.unique(np.floor((w - np.array([0.0, 0.0, z0_m])) / voxel_m).astype(np.int64), axis=0)
+    return np.unique(world_voxels(w, voxel_m, z0_m), axis=0)
 
 
 def scan_route_cells(client_id: int, lidar, body_class, poses: np.ndarray, owners: np.ndarray,
@@ -93,8 +84,3 @@ def scan_route_cells(client_id: int, lidar, body_class, poses: np.ndarray, owner
     _, first = np.unique(c, axis=0, return_index=True)
     first.sort()
     return c[first], f[first]
-
-
-def write_route_cells(seq_dir: Path, cells: np.ndarray, frames: np.ndarray, voxel_m: float, z0_m: float) -> None:
-    np.savez_compressed(Path(seq_dir) / FILE, cells=cells.astype(np.int32), frame=frames.astype(np.int32),
-                        voxel_m=np.float64(voxel_m), z0_m=np.float64(z0_m))

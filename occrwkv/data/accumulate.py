@@ -63,7 +63,19 @@ def chain_of(frames: list[str], synthetic: bool) -> dict[str, list[str]]:
     return out
 
 
-ROUTE_CELLS = "route_cells.npz"   # written by occnav.dataset.route_scans (same name; a test checks)
+ROUTE_CELLS = "route_cells.npz"   # written by `occnav dataset --route-scan-spacing` (write_route_cells)
+
+
+def world_voxels(points_world: np.ndarray, voxel_m: float, z0_m: float) -> np.ndarray:
+    """int64 [N, 3] world voxel indices of world points, as the trial's world map quantises:
+    x, y from 0, z from the grid's floor `z0_m` (so the ground layer stays the ground layer)."""
+    return np.floor((np.asarray(points_world, dtype=np.float64) - np.array([0.0, 0.0, z0_m])) / voxel_m).astype(np.int64)
+
+
+def write_route_cells(seq_dir, cells: np.ndarray, frames: np.ndarray, voxel_m: float, z0_m: float) -> None:
+    """A sequence's `route_cells.npz` (the format in the module doc; `_read_route_cells` reads it)."""
+    np.savez_compressed(Path(seq_dir) / ROUTE_CELLS, cells=cells.astype(np.int32), frame=frames.astype(np.int32),
+                        voxel_m=np.float64(voxel_m), z0_m=np.float64(z0_m))
 
 
 def _read_route_cells(path: Path):
@@ -120,9 +132,8 @@ class Accumulator:
             mine = np.isin(owner, np.array([int(f) for f in self.chains[frame]], dtype=np.int64))
             world.append((cells[mine] + 0.5) * rv + np.array([0.0, 0.0, z0]))
         pts_w = np.concatenate(world) if world else np.zeros((0, 3))
-        # the world map's voxels: x, y from 0, z from the grid's floor (keeps the ground layer)
         origin = np.array([0.0, 0.0, lo[2]])
-        cells = np.unique(np.floor((pts_w - origin) / v).astype(np.int64), axis=0)
+        cells = np.unique(world_voxels(pts_w, v, lo[2]), axis=0)
         centres = origin + (cells + 0.5) * v
         grid_k = self._pose(frame).copy()
         grid_k[:3, 3] -= grid_k[:3, 2] * float(self.heights[int(frame)])   # down to the ground
