@@ -13,6 +13,8 @@ Files in `out_dir` (rank 0 only, each written to a temporary file and renamed):
 - `steps.csv` (loss and loss parts per step) and `epochs.csv` (train loss, val metrics; with
   `val_every_steps`, also a row at every such step, its `epoch` a fraction, so that a CPU run
   of a fraction of an epoch still has a learning curve).
+- with `keep_val_checkpoints`, `step_<N>.pt` after every validation: best is by mIoU, and
+  what a navigation screen asks for (hidden obstacles at the fusion gate) is not mIoU.
 
 `init_from` starts a new run from another checkpoint's weights (the shipped one, say) with a
 fresh optimiser: how a long training continues across sittings on new data. `val_frames`
@@ -106,6 +108,7 @@ class TrainConfig:
     hidden_obstacle_weight: float = 0.0  # + this x `losses.hidden_obstacle_loss` (0: the model's loss alone)
     hidden_pos_weight: float = 1.0       # that term's weight of hidden obstacle voxels against hidden empty ones
     input_mode: str = "scan"             # "scan" or "accumulated" (the route's scans so far; data.accumulate)
+    keep_val_checkpoints: bool = False   # also write step_<N>.pt after every validation
 
     def __post_init__(self):
         check_types(self, None, TrainConfigError)
@@ -365,6 +368,11 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
         _atomic_checkpoint(model, best_path, **dict(meta, epoch=next_epoch, step=step, best_score=best_score,
                                                     history=history[-1:]))
 
+    def save_validated(next_epoch: int) -> None:
+        if tc.keep_val_checkpoints and info.is_main:
+            _atomic_checkpoint(model, out_dir / f"step_{step:06d}.pt",
+                               **dict(meta, epoch=next_epoch, step=step, history=history[-1:]))
+
     stopped = False
     net.train()
     try:
@@ -412,6 +420,7 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
                     epochs_log.write(row)
                     if better:
                         save_best(epoch)
+                    save_validated(epoch)
                     save(epoch, batch_in_epoch)
                     net.train()
                 over_time = time_limit_min is not None and time.monotonic() - start > 60.0 * time_limit_min
@@ -427,9 +436,10 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
             row = {"epoch": epoch + 1, "step": step,
                    "train_loss": float(np.mean(losses)) if losses else float("nan"),
                    "lr": optimizer.param_groups[0]["lr"], "time_s": round(time.monotonic() - start, 1)}
-            is_best = False
+            is_best = validated = False
             if info.is_main:
-                if len(val_set) and ((epoch + 1) % val_every == 0 or epoch + 1 == epochs):
+                validated = len(val_set) and ((epoch + 1) % val_every == 0 or epoch + 1 == epochs)
+                if validated:
                     is_best = check_best(row, validate(model, val_set, device, progress))
                 elif not len(val_set) and (best_score is None or -row["train_loss"] > best_score):
                     best_score, is_best = -row["train_loss"], True
@@ -439,6 +449,8 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
             save(epoch, 0)
             if is_best and info.is_main:
                 save_best(epoch)
+            if validated:
+                save_validated(epoch)
             barrier(info)
             if max_steps is not None and step >= max_steps:
                 stopped = epoch < epochs

@@ -69,6 +69,19 @@ def test_resume_mid_epoch_restores_optimiser_and_step(data, tmp_path):
     assert steps == [1, 2, 3, 4]
 
 
+def test_keep_val_checkpoints_writes_one_file_per_validation(data, tmp_path):
+    r = train("sconet", "tiny", data, tmp_path / "k", epochs=2, batch_size=1, seed=1, val_every_steps=1,
+              keep_val_checkpoints=True, progress=False)
+    assert r.step == 4
+    kept = sorted(p.name for p in (tmp_path / "k").glob("step_*.pt"))
+    assert kept == [f"step_{n:06d}.pt" for n in (1, 2, 3, 4)]  # mid-epoch and end-of-epoch validations
+    assert [occrwkv.load_checkpoint(tmp_path / "k" / n).checkpoint_meta["step"] for n in kept] == [1, 2, 3, 4]
+    last = _params(occrwkv.load_checkpoint(tmp_path / "k" / "last.pt"))
+    assert all(torch.equal(v, last[k]) for k, v in _params(occrwkv.load_checkpoint(tmp_path / "k" / kept[-1])).items())
+    train("sconet", "tiny", data, tmp_path / "n", epochs=1, batch_size=1, seed=1, val_every_steps=1, progress=False)
+    assert not list((tmp_path / "n").glob("step_*.pt"))
+
+
 def test_nan_loss_stops_and_keeps_last_checkpoint(data, tmp_path, capsys):
     import shutil
 
