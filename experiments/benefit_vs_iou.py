@@ -16,7 +16,9 @@ intervals, the report's `paired_ratio`) against two scores of each setting on va
 
 The trained networks are placed from their measured scores (`--networks`: the JSON of `occnav
 eval --json`; `--fusion`: the JSONs of `--choose-threshold --json`) and their ratios from a
-benchmark run (`--bench`: a results folder with their rows, e.g. the default `make run`).
+benchmark run (`--bench`: a results folder with their rows, e.g. the default `make run`). A module
+of the rows with no recall / fp (`oracle-seen`: the truth of only the objects a scan has hit, the
+most a completion of partly seen structure can give) is drawn as a level with its interval.
 
     .venv/bin/python experiments/benefit_vs_iou.py results/benefit_vs_iou --data data/synth2 \\
         --networks docs/results/table2_val.json --fusion docs/results/fusion_*.json \\
@@ -78,6 +80,10 @@ def counts(args) -> tuple[dict, str]:
     return n, f"{args.split} of {args.data}"
 
 
+# modules off the recall / fp axis, drawn as a level with its interval
+LEVEL_LABELS = {"oracle-seen": "oracle-seen: the truth of the objects a scan has hit (no IoU axis)"}
+
+
 def setting(name: str) -> tuple[float, float] | None:
     """(recall, fp) of a module name on the curve: none = (0, 0), oracle = (1, 0)."""
     base, params = parse_name(name)
@@ -117,10 +123,11 @@ def main() -> int:
 
     rows = load_rows(args.results / "trials.jsonl")
     n, source = counts(args)
-    points = []
+    points, levels = [], []
     for module in sorted({r["perception"] for r in rows}):
         rf = setting(module)
-        if rf is None:
+        if rf is None:  # on no recall / fp axis (oracle-seen): a level across the plot
+            levels.append((module, ratios(rows, module)))
             continue
         r, fp = rf
         ssc = r * n["occ"] / (n["occ"] + fp * n["empty"]) if n["occ"] else 0.0
@@ -137,7 +144,11 @@ def main() -> int:
         obs_s = "   -" if obs is None else f"{100 * obs:5.1f}"
         print(f"{name:28s} {100 * ssc:6.1f}  {obs_s:>21s}  {t[0]:.3f} [{t[1]:.3f}, {t[2]:.3f}]   "
               f"{e[0]:.3f} [{e[1]:.3f}, {e[2]:.3f}]   {100 * r['success']:.0f} %")
-    plot(points, nets, args.out)
+    for name, r in levels:
+        t, e = r["time"], r["energy"]
+        print(f"{name:28s} {'-':>6s}  {'-':>21s}  {t[0]:.3f} [{t[1]:.3f}, {t[2]:.3f}]   "
+              f"{e[0]:.3f} [{e[1]:.3f}, {e[2]:.3f}]   {100 * r['success']:.0f} %")
+    plot(points, nets, args.out, levels)
     print(f"wrote {args.out}")
     return 0
 
@@ -154,7 +165,7 @@ def networks(args) -> list:
             if any(r.get("perception") == name for r in brows)]
 
 
-def plot(points, nets, path: Path) -> None:
+def plot(points, nets, path: Path, levels=()) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -174,6 +185,9 @@ def plot(points, nets, path: Path) -> None:
                 err = np.nan_to_num(np.array([[y - lo], [hi - y]]), nan=0.0)
                 ax.errorbar([100 * xs[row]], [y], yerr=err, marker="*", ms=13, capsize=3, ls="none",
                             label=f"{name} (trained)")
+            for (name, r), colour in zip(levels, ("black", "tab:brown", "tab:olive")):
+                ax.axhspan(r[key][1], r[key][2], color=colour, alpha=0.08)
+                ax.axhline(r[key][0], color=colour, lw=1.0, ls="--", label=LEVEL_LABELS.get(name, name))
             ax.axhline(1.0, color="grey", lw=0.8, ls=":")
             ax.set_xlabel(xlabel, fontsize=8)
             ax.set_ylabel(title)

@@ -10,7 +10,8 @@ Protocol (duck-typed; subclass `PerceptionModule` for the defaults):
 Modules by name, all in one registry (`REGISTRY`: name, factory, default checkpoint):
 `none` (what was observed, nothing more), `sconet`, `occrwkv` (the shipped checkpoints under
 occrwkv/weights/ or an explicit checkpoint), `oracle` (the ground truth voxelized from the world
-spec: the upper bound). A registered name takes parameters after a colon,
+spec: the upper bound), `oracle-seen` (the ground truth of only the objects a scan has hit: what a
+completion of partly seen structure can reach). A registered name takes parameters after a colon,
 `oracle:recall=0.5,fp=0.02` (the degraded oracle, `DegradedOracle`). A network module takes a
 label after "@", `occrwkv@no-sem-rwkv`: the same module with another checkpoint (an experiment's
 `checkpoints:` or `--checkpoint` gives it), so one sweep can run several trained variants side by
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -181,6 +183,50 @@ class DegradedOracle(OraclePerception):
         return Completion(labels=out)
 
 
+class SeenObjectsOracle(OraclePerception):
+    """The ground truth of only the objects the robot's scans have hit so far: a perfect
+    completion of what it has partly seen, and nothing of what it has not.
+
+    What separates the oracle's benefit that a completion network can reach by extending
+    observed structure (a wall's hidden part, a box's far side) from the part that needs
+    objects no ray has touched, which no network can infer from the scan alone in worlds whose
+    objects are placed at random. An object counts as seen once an occupied voxel of the
+    accumulated input lies within half a voxel's diagonal of it (monotone over a trial: it
+    stays revealed). Ground-like objects are always kept: they never become obstacles.
+    """
+
+    name = "oracle-seen"
+    input_mode = "accumulated"    # what the map has seen occupied so far, not one scan
+    GROUND_Z_M = 0.1              # occupied voxels below this are the ground
+
+    def reset(self, world_spec) -> None:
+        super().reset(world_spec)
+        self._seen: set[int] = set()
+
+    def complete(self, scan, local_occupancy, points_grid, pose) -> Completion:
+        from dataclasses import replace
+
+        from occnav.grid import pose_matrix, transform_points
+        from occnav.world.voxelize import voxelize
+
+        if self._spec is None:
+            raise RuntimeError("oracle-seen perception used before reset(world_spec)")
+        g = self.grid
+        idx = np.argwhere(local_occupancy)
+        centres = g.origin + (idx + 0.5) * g.voxel_m
+        world = transform_points(pose_matrix(*pose), centres[centres[:, 2] >= self.GROUND_Z_M])
+        margin = 0.5 * math.sqrt(3.0) * g.voxel_m
+        for i, obj in enumerate(self._spec.objects):
+            if i in self._seen or obj.ground_like or not len(world):
+                continue
+            lo, hi = obj.aabb()
+            near = np.all((world >= lo - margin) & (world <= hi + margin), axis=1)
+            if near.any() and obj.contains_xy(world[near, :2], margin).any():
+                self._seen.add(i)
+        kept = tuple(o for i, o in enumerate(self._spec.objects) if o.ground_like or i in self._seen)
+        return Completion(labels=voxelize(replace(self._spec, objects=kept), g, tuple(pose)))
+
+
 class NetworkPerception(PerceptionModule):
     """A trained `occrwkv` model (OccRWKV or SCONet); loaded once, run on `device` (the CPU by
     default; `auto`: the GPU when torch sees one). `predict` takes numpy in and gives numpy out
@@ -270,6 +316,7 @@ REGISTRY: dict[str, Registered] = {
     "occrwkv": Registered(_network("occrwkv"), WEIGHTS_DIR / "occrwkv_nav.pt", device=True),
     "oracle": Registered(lambda checkpoint=None, **kw: DegradedOracle(**kw) if kw else OraclePerception(),
                          params=("recall", "fp", "seed", "fp_class")),
+    "oracle-seen": Registered(lambda checkpoint=None: SeenObjectsOracle()),
 }
 BUILTIN = tuple(REGISTRY)
 SHIPPED_CHECKPOINTS = {n: r.checkpoint for n, r in REGISTRY.items() if r.checkpoint is not None}

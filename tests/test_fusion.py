@@ -91,6 +91,36 @@ def test_degraded_oracle_keeps_the_asked_fractions_the_same_from_every_pose():
     assert np.array_equal(got, half.complete(None, None, None, pose).labels)   # deterministic
 
 
+def test_seen_objects_oracle_reveals_an_object_once_a_scan_has_hit_it_and_keeps_it():
+    from occnav.world.spec import parse_world
+    import yaml
+
+    two = PILLAR.replace("small-pillar", "two").replace("size: [0.6, 2.0, 1.0]}", "size: [0.6, 2.0, 1.0]}\n"
+                         "  - {shape: cylinder, class: trunk, center: [2.0, 2.0, 0.75], radius: 0.3, height: 1.5}")
+    spec = parse_world(yaml.safe_load(two), "t")
+    oracle, seen = make_module("oracle"), make_module("oracle-seen")
+    assert seen.input_mode == "accumulated"
+    oracle.reset(spec)
+    seen.reset(spec)
+    pose = (-3.0, 0.0, 0.0, 0.0)
+    truth = oracle.complete(None, None, None, pose).labels
+    g = seen.grid
+    occ = np.zeros(g.dims, dtype=bool)
+    occ[:, :, 0] = True                    # the ground layer alone reveals nothing
+    assert not (seen.complete(None, occ, None, pose).labels == CLASS_ID["building"]).any()
+    # one voxel on the box's near face (world x = 0.2, y = 0, z = 0.5: grid x 3.2 ahead of the robot)
+    i, j, k = (np.floor((np.array([3.25, 0.05, 0.5]) - g.origin) / g.voxel_m)).astype(int)
+    occ[i, j, k] = True
+    got = seen.complete(None, occ, None, pose).labels
+    box = truth == CLASS_ID["building"]
+    assert box.any() and np.array_equal(got == CLASS_ID["building"], box)   # all of it, hidden side too
+    assert not (got == CLASS_ID["trunk"]).any() and (truth == CLASS_ID["trunk"]).any()
+    occ[:] = False                         # out of sight later: still revealed
+    assert np.array_equal(seen.complete(None, occ, None, pose).labels == CLASS_ID["building"], box)
+    seen.reset(spec)                       # a new trial forgets
+    assert not (seen.complete(None, occ, None, pose).labels == CLASS_ID["building"]).any()
+
+
 @pytest.mark.parametrize("bad, msg", [("oracle:recall=2", "recall must be in"), ("oracle:speed=1", "is not one of"),
                                       ("none:fp=0.1", "no parameters"), ("oracle:recall=x", "must be a number")])
 def test_bad_module_parameters_are_one_line_errors(bad, msg):

@@ -9,7 +9,7 @@ def register(subparsers) -> None:
                               description="Run one trial (world, perception module, seed) and write metrics.json, "
                                           "trajectory.csv and trajectory.png into --out.")
     p.add_argument("--world", required=True, help="world file, or FAMILY:SEED for a generated world")
-    p.add_argument("--perception", default="none", help="none, sconet, occrwkv, oracle or pkg.mod:Class")
+    p.add_argument("--perception", default="none", help="none, sconet, occrwkv, oracle, oracle:recall=R,fp=F, oracle-seen or pkg.mod:Class")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--checkpoint", default=None, help="model checkpoint (default: the shipped one)")
