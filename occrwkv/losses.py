@@ -14,6 +14,7 @@ import torch
 import torch.nn.functional as F
 
 IGNORE = 255
+HIDDEN_TARGETS = ("all", "seen")   # hidden_obstacle_loss: every hidden obstacle, or seen structure's
 
 
 def class_weights(freq: "Iterable[float] | None", n: int, scheme: str = "log") -> torch.Tensor:
@@ -115,8 +116,33 @@ def occupancy_target(label: torch.Tensor, num_classes: int = 20) -> torch.Tensor
     return torch.where(label == IGNORE, torch.full_like(t, IGNORE), t)
 
 
+def seen_structure(obstacle: torch.Tensor, occupancy: torch.Tensor) -> torch.Tensor:
+    """bool [B, X, Y, Z]: the obstacle voxels (`obstacle`, bool) connected, through obstacle voxels
+    (26-neighbours), to one within a voxel of an occupied input voxel above the ground layer.
+
+    The structure a completion can extend from what it saw (a wall's hidden part, a box's far
+    side), as against objects no ray touched, which the scan gives no trace of. scipy's
+    connected components on the CPU (torch has none; a max-pool flood fill took ~2 s for a wall
+    across the grid)."""
+    from scipy import ndimage
+
+    cube = np.ones((3, 3, 3), dtype=bool)
+    ob = obstacle.detach().cpu().numpy()
+    seen = (occupancy > 0).detach().cpu().numpy()
+    seen[..., 0] = False                     # the ground layer's returns touch every object
+    out = np.zeros_like(ob)
+    for b in range(ob.shape[0]):
+        comp, n = ndimage.label(ob[b], structure=cube)
+        if not n:
+            continue
+        hit = np.unique(comp[ndimage.binary_dilation(seen[b], structure=cube) & ob[b]])
+        out[b] = np.isin(comp, hit[hit > 0])
+    return torch.from_numpy(out).to(obstacle.device)
+
+
 def hidden_obstacle_loss(logits: torch.Tensor, occupancy: torch.Tensor, label: torch.Tensor,
-                         free_classes=(), pos_weight: float = 1.0, ignore: int = IGNORE) -> torch.Tensor:
+                         free_classes=(), pos_weight: float = 1.0, ignore: int = IGNORE,
+                         target: str = "all") -> torch.Tensor:
     """Binary cross-entropy of p(obstacle) on the voxels the input did not see.
 
     p(obstacle) is the softmax summed over the classes that are neither empty nor in
@@ -126,15 +152,25 @@ def hidden_obstacle_loss(logits: torch.Tensor, occupancy: torch.Tensor, label: t
     its own: in the class-weighted loss over all voxels these are a small share, and a network
     that copies and thickens its input already scores well there (measured: 3.7 % of the hidden
     obstacles found at 50 % precision). `pos_weight` weighs the obstacle voxels against the
-    (far more numerous) empty ones. logits [B, C, X, Y, Z]; occupancy, label [B, X, Y, Z]."""
+    (far more numerous) empty ones. logits [B, C, X, Y, Z]; occupancy, label [B, X, Y, Z].
+
+    `target="seen"`: only the hidden obstacles of structure the input touched are positives
+    (`seen_structure`); those of objects no ray reached are left out, neither obstacle nor empty,
+    so the network is not taught to hedge on what nothing in its input points to."""
+    if target not in HIDDEN_TARGETS:
+        raise ValueError(f"hidden target must be one of {', '.join(HIDDEN_TARGETS)}, got {target!r}")
     c = logits.shape[1]
     mask = (occupancy <= 0) & (label != ignore)
     mask[..., 0] = False                     # the ground layer: a map drops predictions there
-    if not bool(mask.any()):
-        return logits.sum() * 0.0
     free = torch.zeros(c, dtype=torch.bool, device=logits.device)
     free[0] = True
     free[[int(k) for k in free_classes]] = True
+    if target == "seen":
+        truth = (label > 0) & (label != ignore) & ~free[label.long().clamp(0, c - 1)]
+        truth[..., 0] = False                # the ground layer joins whatever stands on it
+        mask &= ~truth | seen_structure(truth, occupancy)
+    if not bool(mask.any()):
+        return logits.sum() * 0.0
     z = logits.movedim(1, -1)[mask]          # [N, C]
     lse = torch.logsumexp(z, dim=1)
     log_p = torch.logsumexp(z[:, ~free], dim=1) - lse      # log p(obstacle)

@@ -56,7 +56,7 @@ from .configio import check_types, load_dataclass, read_yaml
 from .errors import OccRWKVError
 from .distributed import DistInfo, all_finite, barrier, broadcast_flag, cleanup, init_distributed
 from .data.labels import DRIVABLE_CLASSES
-from .losses import class_frequencies, hidden_obstacle_loss
+from .losses import HIDDEN_TARGETS, class_frequencies, hidden_obstacle_loss
 from .metrics import SSCConfusion
 
 
@@ -107,6 +107,7 @@ class TrainConfig:
     val_every_steps: int | None = None   # also validate every N steps (runs shorter than an epoch)
     hidden_obstacle_weight: float = 0.0  # + this x `losses.hidden_obstacle_loss` (0: the model's loss alone)
     hidden_pos_weight: float = 1.0       # that term's weight of hidden obstacle voxels against hidden empty ones
+    hidden_target: str = "all"           # its positives: every hidden obstacle, or "seen" structure's only
     input_mode: str = "scan"             # "scan" or "accumulated" (the route's scans so far; data.accumulate)
     keep_val_checkpoints: bool = False   # also write step_<N>.pt after every validation
 
@@ -129,6 +130,9 @@ class TrainConfig:
             raise TrainConfigError(None, "hidden_obstacle_weight", f"must be >= 0, got {self.hidden_obstacle_weight}")
         if not self.hidden_pos_weight > 0:
             raise TrainConfigError(None, "hidden_pos_weight", f"must be > 0, got {self.hidden_pos_weight}")
+        if self.hidden_target not in HIDDEN_TARGETS:
+            raise TrainConfigError(None, "hidden_target", f"must be one of {', '.join(HIDDEN_TARGETS)}, "
+                                                          f"got {self.hidden_target!r}")
         if self.input_mode not in INPUT_MODES:
             raise TrainConfigError(None, "input_mode", f"must be one of {', '.join(INPUT_MODES)}, got {self.input_mode!r}")
         if self.log not in ("csv", "none"):
@@ -340,6 +344,9 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
     meta = {"model_name": model_name, "config_name": cfg.name, "data": str(data_dir), "seed": seed,
             "lr": lr, "lr_decay": lr_decay, "batch_size": batch_size, "world_size": info.world_size,
             "init_from": None if init_from is None else str(init_from), "input_mode": tc.input_mode}
+    if tc.hidden_obstacle_weight > 0:   # how the checkpoint was taught to complete (its card says why)
+        meta["hidden_loss"] = {"weight": tc.hidden_obstacle_weight, "pos_weight": tc.hidden_pos_weight,
+                               "target": tc.hidden_target}
     if init_from is not None and not resume and init_dropped:
         meta["init_dropped_tensors"] = init_dropped
     steps_log = _CsvLog(out_dir / "steps.csv", info.is_main and log == "csv")
@@ -391,7 +398,7 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
                 total, parts = model.loss(outputs, batch)
                 if tc.hidden_obstacle_weight > 0:
                     hidden = hidden_obstacle_loss(outputs["logits"], batch["occupancy"], batch["label"],
-                                                  DRIVABLE_CLASSES, tc.hidden_pos_weight)
+                                                  DRIVABLE_CLASSES, tc.hidden_pos_weight, target=tc.hidden_target)
                     total = total + tc.hidden_obstacle_weight * hidden
                     parts = dict(parts or {}, hidden_obstacle=float(hidden.detach()), total=float(total.detach()))
                 if not all_finite(total, info):

@@ -99,6 +99,33 @@ def test_hidden_obstacle_loss_is_the_bce_of_p_obstacle_on_unseen_voxels():
     assert logits.grad.abs().sum() > 0
 
 
+def test_seen_target_keeps_hidden_obstacles_of_touched_structure_and_leaves_out_untouched_objects():
+    from occrwkv.data.labels import CLASS_ID, DRIVABLE_CLASSES
+    from occrwkv.losses import hidden_obstacle_loss, seen_structure
+
+    label = torch.zeros(1, 12, 10, 4, dtype=torch.long)
+    label[..., 0] = CLASS_ID["road"]
+    label[0, 2, :, 1:3] = CLASS_ID["building"]      # a wall across the grid
+    label[0, 8:10, 3:5, 1:3] = CLASS_ID["trunk"]    # an object no ray reached
+    occ = torch.zeros(1, 12, 10, 4)
+    occ[..., 0] = 1.0                               # ground returns everywhere: they reveal nothing
+    occ[0, 1, 0, 1] = 1.0                           # one return beside the wall's end
+    wall = label == CLASS_ID["building"]
+    trunk = label == CLASS_ID["trunk"]
+    seen = seen_structure(wall | trunk, occ)
+    assert torch.equal(seen, wall)                  # all of the wall, none of the trunk
+    logits = torch.randn(1, 20, 12, 10, 4, dtype=torch.float64, requires_grad=True)
+    hidden_obstacle_loss(logits, occ, label, DRIVABLE_CLASSES, target="seen").backward()
+    g = logits.grad.abs().sum(dim=1)
+    assert torch.all(g[trunk] == 0) and torch.all(g[wall] > 0)   # left out; positives
+    assert torch.all(g[0, 5, :, 1:] > 0)                         # hidden empty voxels stay negatives
+    logits.grad = None
+    hidden_obstacle_loss(logits, occ, label, DRIVABLE_CLASSES, target="all").backward()
+    assert torch.all(logits.grad.abs().sum(dim=1)[trunk] > 0)
+    with pytest.raises(ValueError, match="hidden target"):
+        hidden_obstacle_loss(logits, occ, label, target="some")
+
+
 def test_hidden_obstacle_loss_of_a_fully_observed_grid_is_zero():
     from occrwkv.losses import hidden_obstacle_loss
 
@@ -115,3 +142,5 @@ def test_train_config_rejects_a_negative_hidden_weight():
         TrainConfig(hidden_obstacle_weight=-1.0)
     with pytest.raises(TrainConfigError, match="hidden_pos_weight"):
         TrainConfig(hidden_pos_weight=0.0)
+    with pytest.raises(TrainConfigError, match="hidden_target"):
+        TrainConfig(hidden_target="unseen")

@@ -142,6 +142,12 @@ def test_hidden_obstacle_term_enters_the_logged_loss(data, tmp_path):
     assert "hidden_obstacle" not in a and float(b["hidden_obstacle"]) > 0
     # same seed, same frame, same weights: the totals differ by exactly the weighted term
     assert abs(float(b["loss"]) - float(a["loss"]) - 5.0 * float(b["hidden_obstacle"])) < 1e-3
+    seen = train("sconet", "tiny", data, tmp_path / "c", epochs=1, batch_size=1, seed=3, max_steps=1,
+                 hidden_obstacle_weight=5.0, hidden_pos_weight=2.0, hidden_target="seen", progress=False)
+    assert seen.step == 1
+    meta = occrwkv.load_checkpoint(tmp_path / "c" / "last.pt").checkpoint_meta
+    assert meta["hidden_loss"] == {"weight": 5.0, "pos_weight": 2.0, "target": "seen"}
+    assert "hidden_loss" not in occrwkv.load_checkpoint(tmp_path / "a" / "last.pt").checkpoint_meta
 
 
 def test_accumulated_input_training_is_recorded_for_the_trial(data, tmp_path):

@@ -15,7 +15,7 @@ CLI_DEFAULTS = {"epochs": 80}
 # flags that set a TrainConfig field of the same name (parsed with default None: "not given")
 _FIELD_FLAGS = ("resume", "epochs", "batch_size", "lr", "lr_decay", "seed", "workers", "time_limit_min",
                 "max_frames", "max_steps", "val_every", "init_from", "val_frames", "val_every_steps", "device", "log",
-                "hidden_obstacle_weight", "hidden_pos_weight", "input_mode", "keep_val_checkpoints")
+                "hidden_obstacle_weight", "hidden_pos_weight", "hidden_target", "input_mode", "keep_val_checkpoints")
 
 
 def register(subparsers) -> None:
@@ -52,6 +52,9 @@ def register(subparsers) -> None:
                    help="add W x the p(obstacle) cross-entropy on voxels the input did not see (default 0)")
     p.add_argument("--hidden-pos-weight", type=float, default=None, metavar="W",
                    help="that term's weight of hidden obstacle voxels against hidden empty ones (default 1)")
+    p.add_argument("--hidden-target", choices=("all", "seen"), default=None,
+                   help="that term's obstacle voxels: all hidden ones (default), or only those connected to "
+                        "structure the input touched (objects no ray reached are left out)")
     p.add_argument("--input-mode", choices=TRAINED_INPUT_MODES, default=None,
                    help="the input occupancy: the frame's scan (default) or the scans of its route so far, "
                         "as a trial with map.input_mode: accumulated gives it")
