@@ -133,3 +133,30 @@ def load_checkpoint(path: str | os.PathLike, expect_model: str | None = None, ex
     model.checkpoint_meta = dict(blob.get("meta") or {})
     model.eval()
     return model
+
+
+def average_checkpoints(paths, out: str | os.PathLike) -> Path:
+    """Save the uniform average of the weights of several checkpoints of one model and config (the
+    files one run keeps at its validations, say) as `out`. Floating tensors are averaged (BatchNorm
+    running statistics too); integer ones (`num_batches_tracked`) are the last file's. Why: at a
+    small batch the weights wander between validations, and what a navigation screen asks for
+    (hidden obstacles at the fusion gate) swings with them; an average of the run's late weights is
+    one candidate instead of a pick among noisy ones."""
+    import torch
+
+    paths = [Path(p) for p in paths]
+    if len(paths) < 2:
+        raise CheckpointError(paths[0] if paths else Path(out), "averaging needs at least two checkpoints")
+    first = load_checkpoint(paths[0])
+    sums = {k: v.detach().to(torch.float64).clone() if v.is_floating_point() else v.detach().clone()
+            for k, v in first.state_dict().items()}
+    for p in paths[1:]:
+        m = load_checkpoint(p, expect_model=first.model_name, expect_config=first.cfg)
+        for k, v in m.state_dict().items():
+            sums[k] = sums[k] + v.detach().to(torch.float64) if v.is_floating_point() else v.detach().clone()
+    state = first.state_dict()
+    first.load_state_dict({k: (sums[k] / len(paths)).to(state[k].dtype) if state[k].is_floating_point() else sums[k]
+                           for k in state})
+    meta = dict(first.checkpoint_meta, averaged_from=[str(p) for p in paths],
+                steps=[read_checkpoint(p)["meta"].get("step") for p in paths])
+    return save_checkpoint(first, out, **meta)

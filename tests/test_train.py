@@ -192,3 +192,24 @@ def test_an_ablated_variant_starts_from_the_full_models_shared_weights(data, tmp
               init_from=tmp_path / "v" / "last.pt", progress=False)
     args = build_parser().parse_args(["train", "--data", "d", "--out", "o", "--max-steps", "7"])
     assert train_config_of(args).max_steps == 7
+
+
+def test_averaged_checkpoints_hold_the_mean_of_the_weights(tmp_path):
+    from occrwkv.checkpoint import CheckpointError, average_checkpoints, save_checkpoint
+
+    torch.manual_seed(0)
+    a, b = occrwkv.build("sconet", "tiny"), occrwkv.build("sconet", "tiny")
+    save_checkpoint(a, tmp_path / "a.pt", step=1)
+    save_checkpoint(b, tmp_path / "b.pt", step=2)
+    average_checkpoints([tmp_path / "a.pt", tmp_path / "b.pt"], tmp_path / "mean.pt")
+    mean = occrwkv.load_checkpoint(tmp_path / "mean.pt")
+    pa, pb = _params(a), _params(b)
+    for k, v in _params(mean).items():
+        if v.is_floating_point():
+            assert torch.allclose(v, (pa[k] + pb[k]) / 2, atol=1e-7), k
+    assert mean.checkpoint_meta["steps"] == [1, 2]
+    save_checkpoint(occrwkv.build("occrwkv", "tiny"), tmp_path / "other.pt")
+    with pytest.raises(CheckpointError, match="expected 'sconet'"):
+        average_checkpoints([tmp_path / "a.pt", tmp_path / "other.pt"], tmp_path / "bad.pt")
+    with pytest.raises(CheckpointError, match="at least two"):
+        average_checkpoints([tmp_path / "a.pt"], tmp_path / "bad.pt")
