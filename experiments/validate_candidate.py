@@ -2,7 +2,7 @@
 for the rules of the README's validation section (rules 5, 9, 10: no more failures, geometric means
 of the per-pair ratios candidate / shipped within the bars).
 
-Runs `occnav bench` on the validation experiments once per trial seed with the candidate in place
+Runs `occnav bench` on each validation experiment once per trial seed with the candidate in place
 of the module's shipped checkpoint (its fusion threshold comes from `occrwkv/weights/fusion.yaml`
 under the checkpoint's file name, so record it there first: `occnav eval --choose-threshold
 --record` on a copy in `occrwkv/weights/`), gathers the rows in OUT/trials.jsonl, and compares
@@ -40,7 +40,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("checkpoint", type=Path, help="the candidate checkpoint")
     ap.add_argument("--base", type=Path, required=True, help="the shipped checkpoint's rows of the same trials")
-    ap.add_argument("--out", type=Path, required=True, help="results folder (one subfolder per seed; resumable)")
+    ap.add_argument("--out", type=Path, required=True, help="results folder (one subfolder per experiment and seed; resumable)")
     ap.add_argument("--module", default="occrwkv", help="the network module the candidate replaces")
     ap.add_argument("--experiments", nargs="+", default=list(VALIDATION))
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
@@ -62,15 +62,16 @@ def main() -> int:
         return 2
     rows = []
     for seed in args.seeds:
-        out = args.out / f"seed{seed}"
-        cmd = [sys.executable, "-m", "occnav.cli", "bench", *args.experiments, "--perception", args.module,
-               "--checkpoint", f"{args.module}={args.checkpoint}", "--seed", str(seed), "--out", str(out),
-               "--workers", str(args.workers), "--no-progress", "--no-plots", "--resume"]
-        print("$", " ".join(cmd), flush=True)
-        if subprocess.run(cmd, cwd=ROOT).returncode != 0:
-            print(f"{out}: the benchmark failed (see above)", file=sys.stderr)
-            return 2
-        rows += [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines() if line.strip()]
+        for experiment in args.experiments:   # `occnav bench` takes one experiment file
+            out = args.out / f"{Path(experiment).stem}_seed{seed}"
+            cmd = [sys.executable, "-m", "occnav.cli", "bench", experiment, "--perception", args.module,
+                   "--checkpoint", f"{args.module}={args.checkpoint}", "--seed", str(seed), "--out", str(out),
+                   "--workers", str(args.workers), "--no-progress", "--no-plots", "--resume"]
+            print("$", " ".join(cmd), flush=True)
+            if subprocess.run(cmd, cwd=ROOT).returncode != 0:
+                print(f"{out}: the benchmark failed (see above)", file=sys.stderr)
+                return 2
+            rows += [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines() if line.strip()]
     (args.out / "trials.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
 
     from occnav.compare import compare_rows, format_comparison
