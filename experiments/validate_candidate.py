@@ -53,7 +53,19 @@ def main() -> int:
             print(f"{path}: no such file ({what})", file=sys.stderr)
             return 2
 
+    from occnav.compare import compare_rows, format_comparison
+    from occnav.errors import ConfigError
     from occnav.perception import fusion_threshold
+    from occnav.report import load_rows_or_fail
+
+    try:   # before the benches: a bad base file should not cost a quarter of an hour first
+        base = [r for r in load_rows_or_fail(args.base) if r.get("perception") == args.module]
+    except ConfigError as e:
+        print(str(e), file=sys.stderr)
+        return 2
+    if not base:
+        print(f"{args.base}: no {args.module} rows to compare with", file=sys.stderr)
+        return 2
 
     if fusion_threshold(args.checkpoint) is None:   # ungated, a network's every guess would enter the map
         print(f"{args.checkpoint}: no fusion threshold recorded in occrwkv/weights/fusion.yaml (copy it to "
@@ -74,10 +86,6 @@ def main() -> int:
             rows += [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines() if line.strip()]
     (args.out / "trials.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
 
-    from occnav.compare import compare_rows, format_comparison
-    from occnav.report import load_rows_or_fail
-
-    base = [r for r in load_rows_or_fail(args.base) if r.get("perception") == args.module]
     summary, only_base, only_new = compare_rows(base, rows)
     if not summary:
         print(f"{args.base}: no (world, seed, {args.module}) rows in common with the candidate's", file=sys.stderr)

@@ -31,10 +31,19 @@ def test_the_rule_needs_no_more_failures_and_both_geomeans_within_the_bars(new, 
 
 
 def test_a_candidate_without_a_recorded_threshold_is_refused_in_one_line(tmp_path):
-    ckpt, base = tmp_path / "cand.pt", tmp_path / "base.jsonl"
+    ckpt, base = tmp_path / "cand.pt", ROOT / "docs/results/nav_val_s16_trials.jsonl"
     ckpt.write_bytes(b"x")
-    base.write_text("")
     r = subprocess.run([sys.executable, str(ROOT / "experiments/validate_candidate.py"), str(ckpt), "--base",
                         str(base), "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "no fusion threshold recorded" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_base_without_rows_is_refused_before_any_trial(tmp_path):
+    base = tmp_path / "base.jsonl"
+    base.write_text("not json\n")
+    r = subprocess.run([sys.executable, str(ROOT / "experiments/validate_candidate.py"),
+                        str(ROOT / "occrwkv/weights/occrwkv_nav.pt"), "--base", str(base), "--out", str(tmp_path / "out")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "no usable trial row" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "out").exists()
