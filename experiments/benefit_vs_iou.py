@@ -139,15 +139,15 @@ def main() -> int:
     print(f"{source}: T = {n['occ']} occupied, E = {n['empty']} empty voxels above the "
           f"ground; hidden: {n['hidden_obs']} obstacle, {n['hidden_empty']} empty")
     print("module                      SSC IoU  obstacle IoU (hidden)  time/none [95% CI]      energy/none [95% CI]    success")
+    def line(name, ssc_s, obs_s, r):
+        t, e = r["time"], r["energy"]
+        print(f"{name:28s} {ssc_s:>6s}  {obs_s:>21s}  {t[0]:.3f} [{t[1]:.3f}, {t[2]:.3f}]   "
+              f"{e[0]:.3f} [{e[1]:.3f}, {e[2]:.3f}]   {100 * r['success']:.0f} %")
+
     for name, (ssc, obs), _, r in points + [(a, b, None, c) for a, b, c in nets]:
-        t, e = r["time"], r["energy"]
-        obs_s = "   -" if obs is None else f"{100 * obs:5.1f}"
-        print(f"{name:28s} {100 * ssc:6.1f}  {obs_s:>21s}  {t[0]:.3f} [{t[1]:.3f}, {t[2]:.3f}]   "
-              f"{e[0]:.3f} [{e[1]:.3f}, {e[2]:.3f}]   {100 * r['success']:.0f} %")
+        line(name, f"{100 * ssc:.1f}", "   -" if obs is None else f"{100 * obs:5.1f}", r)
     for name, r in levels:
-        t, e = r["time"], r["energy"]
-        print(f"{name:28s} {'-':>6s}  {'-':>21s}  {t[0]:.3f} [{t[1]:.3f}, {t[2]:.3f}]   "
-              f"{e[0]:.3f} [{e[1]:.3f}, {e[2]:.3f}]   {100 * r['success']:.0f} %")
+        line(name, "-", "-", r)
     plot(points, nets, args.out, levels)
     print(f"wrote {args.out}")
     return 0

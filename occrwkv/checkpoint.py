@@ -150,13 +150,14 @@ def average_checkpoints(paths, out: str | os.PathLike) -> Path:
     first = load_checkpoint(paths[0])
     sums = {k: v.detach().to(torch.float64).clone() if v.is_floating_point() else v.detach().clone()
             for k, v in first.state_dict().items()}
+    steps = [first.checkpoint_meta.get("step")]
     for p in paths[1:]:
         m = load_checkpoint(p, expect_model=first.model_name, expect_config=first.cfg)
+        steps.append(m.checkpoint_meta.get("step"))
         for k, v in m.state_dict().items():
             sums[k] = sums[k] + v.detach().to(torch.float64) if v.is_floating_point() else v.detach().clone()
     state = first.state_dict()
     first.load_state_dict({k: (sums[k] / len(paths)).to(state[k].dtype) if state[k].is_floating_point() else sums[k]
                            for k in state})
-    meta = dict(first.checkpoint_meta, averaged_from=[str(p) for p in paths],
-                steps=[read_checkpoint(p)["meta"].get("step") for p in paths])
+    meta = dict(first.checkpoint_meta, averaged_from=[str(p) for p in paths], steps=steps)
     return save_checkpoint(first, out, **meta)

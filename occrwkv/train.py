@@ -445,7 +445,7 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
                    "lr": optimizer.param_groups[0]["lr"], "time_s": round(time.monotonic() - start, 1)}
             is_best = validated = False
             if info.is_main:
-                validated = len(val_set) and ((epoch + 1) % val_every == 0 or epoch + 1 == epochs)
+                validated = bool(len(val_set)) and ((epoch + 1) % val_every == 0 or epoch + 1 == epochs)
                 if validated:
                     is_best = check_best(row, validate(model, val_set, device, progress))
                 elif not len(val_set) and (best_score is None or -row["train_loss"] > best_score):
