@@ -135,6 +135,9 @@ class VoxelMap:
         self.predicted = np.zeros(self.dims, dtype=bool)
         self.streak = np.zeros(self.dims, dtype=np.uint8)  # consecutive insertions that marked each voxel
         self.hit_count = np.zeros(self.dims, dtype=np.uint8)  # returns per voxel (saturating)
+        # p(obstacle) of voxels a network found likely but not sure enough for its gate (0: none):
+        # a price on driving there (`TrialConfig.prediction_risk_j_per_m`), never an obstacle
+        self.likely = np.zeros(self.dims, dtype=np.float32)
         self._box_lo = self.grid.origin
         self._box_hi = self.grid.origin + np.array(self.dims) * c.voxel_m
         self.n_scans = 0
@@ -262,16 +265,45 @@ class VoxelMap:
             world = world[world[:, 2] >= c.ground_z_m]
             now.reshape(-1)[self._flat(world)] = True
         # the voxels this insertion speaks for: a streak breaks only where it saw nothing there
-        if c.prediction_policy == "replace":
-            covered = np.ones(self.dims, dtype=bool)
-        elif c.prediction_policy == "window":
-            covered = np.broadcast_to(self.window_columns(grid, pose)[:, :, None], self.dims) | now
-        else:   # accumulate: nothing is ever taken back
-            covered = now
+        covered = self._covered(grid, pose, now)
         self.streak[covered & ~now] = 0
         self.streak[now] = np.minimum(self.streak[now].astype(np.int16) + 1, 255)
         self.predicted[covered] = self.streak[covered] >= persistence
         return int(self.predicted.sum())
+
+    def _covered(self, grid: GridSpec, pose, now: np.ndarray) -> np.ndarray:
+        """bool [X,Y,Z]: the voxels one insertion speaks for under the prediction policy."""
+        policy = self.config.prediction_policy
+        if policy == "replace":
+            return np.ones(self.dims, dtype=bool)
+        if policy == "window":
+            return np.broadcast_to(self.window_columns(grid, pose)[:, :, None], self.dims) | now
+        return now   # accumulate: nothing is ever taken back
+
+    def insert_likely(self, p: np.ndarray, grid: GridSpec = NAV_GRID, pose=(0.0, 0.0, 0.0, 0.0)) -> int:
+        """Set the likely layer from a local grid of p(obstacle) [X,Y,Z] (0 where a voxel is not
+        likely), under the same policy as the predicted layer, without persistence: it only prices
+        routes. Where several local voxels fall in one map voxel the largest p counts. Returns the
+        number of likely map voxels."""
+        p = np.asarray(p, dtype=np.float32)
+        idx = np.argwhere(p > 0)
+        now = np.zeros(self.dims, dtype=np.float32)
+        if len(idx):
+            world = transform_points(pose_matrix(*pose), grid.origin + (idx + 0.5) * grid.voxel_m)
+            keep = world[:, 2] >= self.config.ground_z_m
+            vals = p[tuple(idx[keep].T)]
+            cells, inside = self.grid.index(world[keep])
+            flat = np.ravel_multi_index(tuple(cells[inside].T), self.dims)
+            np.maximum.at(now.reshape(-1), flat, vals[inside])
+        covered = self._covered(grid, pose, now > 0)
+        self.likely[covered] = now[covered]
+        return int((self.likely > 0).sum())
+
+    def likely_obstacles(self) -> np.ndarray:
+        """float [X,Y,Z]: the likely layer where no obstacle is predicted and, as for predictions
+        (`observed_wins`), nothing was observed: there the map itself decides."""
+        decided = self.predicted | self.observed if self.config.observed_wins else self.predicted | self.occupied
+        return np.where(decided, np.float32(0), self.likely)
 
     def window_columns(self, grid: GridSpec = NAV_GRID, pose=(0.0, 0.0, 0.0, 0.0)) -> np.ndarray:
         """bool [X, Y]: map columns whose centre lies inside the local grid's horizontal
@@ -297,7 +329,8 @@ class VoxelMap:
 
     def clear_predicted_near(self, xy, radius_m: float) -> None:
         """Drop predicted voxels whose column centre lies within `radius_m` (horizontally) of
-        `xy`: where the robot stands and the goal, which a prediction must never cover."""
+        `xy`: where the robot stands and the goal, which a prediction must never cover (likely
+        voxels too: they would price the goal's own column)."""
         if radius_m <= 0:
             return
         g, v = self.grid, self.config.voxel_m
@@ -310,6 +343,7 @@ class VoxelMap:
         ys = g.origin[1] + (np.arange(lo[1], hi[1]) + 0.5) * v
         near = (xs[:, None] - xy[0]) ** 2 + (ys[None, :] - xy[1]) ** 2 < radius_m ** 2
         self.predicted[lo[0]:hi[0], lo[1]:hi[1], :] &= ~near[:, :, None]
+        self.likely[lo[0]:hi[0], lo[1]:hi[1], :] *= ~near[:, :, None]
 
     def obstacles_near(self, xyz, radius_m: float, height_m: float) -> tuple[int, int]:
         """(observed, predicted) obstacle voxels whose centres lie within `radius_m` horizontally

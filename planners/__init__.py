@@ -1,7 +1,7 @@
 """Energy-aware hybrid aerial-ground planner on OMPL (numpy + scipy + ompl only).
 
 `plan(PlanRequest) -> PlanResult`; `path_is_valid(result, request_or_grid, from_time_s)`,
-`remaining_path` / `remaining_energy` (the rest of a path being tracked) and the grid surgery a
+`remaining_path` / `remaining_energy` / `remaining_risk` (the rest of a path being tracked) and the grid surgery a
 caller needs (`fence`, `blocked_mask`). See `planners.core` (pipeline), `planners.grid` (inflated
 occupancy), `planners.search` (OMPL set-up), `planners.energy` (cost model) and
 `planners.postprocess` (shortcutting, smoothing, timing).
@@ -9,10 +9,12 @@ occupancy), `planners.search` (OMPL set-up), `planners.energy` (cost model) and
 from planners.api import (FREE, MODES, OCCUPIED, UNKNOWN, ModeCosts, ModeLimits, PlanRequest, PlanResult,
                           blocked_mask, fence)
 from planners.core import (DEFAULT_PLANNER, first_invalid_segment, path_is_valid, plan, remaining_energy,
-                           remaining_path)
+                           remaining_path, remaining_risk)
 from planners.grid import InflatedGrid
+from planners.risk import drive_risk_field, path_risk
 from planners.search import PLANNERS
 
 __all__ = ["FREE", "OCCUPIED", "UNKNOWN", "MODES", "ModeCosts", "ModeLimits", "PlanRequest", "PlanResult",
-           "plan", "path_is_valid", "remaining_path", "remaining_energy", "first_invalid_segment", "fence",
+           "plan", "path_is_valid", "remaining_path", "remaining_energy", "remaining_risk", "drive_risk_field",
+           "path_risk", "first_invalid_segment", "fence",
            "blocked_mask", "InflatedGrid", "PLANNERS", "DEFAULT_PLANNER"]

@@ -40,6 +40,7 @@ import numpy as np
 from planners.api import PlanRequest, PlanResult
 from planners.energy import path_energy
 from planners.grid import InflatedGrid
+from planners.risk import path_risk
 from planners.postprocess import densify_xy, improve, modes_of, reprofiled, time_parametrize
 from planners.search import PLANNERS, SearchConfig, solve_warped, unwarp_path
 
@@ -111,6 +112,14 @@ class _Searcher:
     def energy(self, w) -> float:
         return path_energy(w, self.req.costs, self.g.ground_z, self.g.snap_m)
 
+    def risk(self, w) -> float:
+        return path_risk(w, self.req.drive_risk_j_per_m, self.g.origin, self.g.voxel_m, self.g.ground_z, self.g.snap_m)
+
+    def cost(self, w) -> float:
+        """What candidates are ranked by: the energy, plus the request's price on risky driving."""
+        e = self.energy(w)
+        return e if self.req.drive_risk_j_per_m is None else e + self.risk(w)
+
     def ground_leg(self, a, b, seed: int):
         """Drive-only path a -> b (None: none found); a bare point when a == b."""
         if np.linalg.norm(np.asarray(a) - b) < 1e-9:
@@ -170,7 +179,7 @@ class _Searcher:
                     d = self.ground_leg(w[k], w[e], sub)
                     if d is None:
                         d = self.split_flight(stretch, sub)
-                    if d is not None and self.energy(d) < self.energy(stretch) - 1e-9:
+                    if d is not None and self.cost(d) < self.cost(stretch) - 1e-9:
                         out.append(d[1:])
                         changed, k = True, e
                         continue
@@ -197,7 +206,7 @@ class _Searcher:
             w = self.improved("rrtconnect", start, goal, sub, iterations)
             if w is not None:
                 cands.append(self.repair_flights(w, sub))
-        return min(cands, key=self.energy) if cands else None
+        return min(cands, key=self.cost) if cands else None
 
 
 def plan(req: PlanRequest, grid: InflatedGrid | None = None) -> PlanResult:
@@ -241,7 +250,7 @@ def plan(req: PlanRequest, grid: InflatedGrid | None = None) -> PlanResult:
         length_m=float(np.linalg.norm(np.diff(w, axis=0), axis=1).sum()),
         time_s=float(times[-1]), energy_j=s.energy(w),
         planning_time_s=time.perf_counter() - t0, planner=name, speeds_mps=speeds, iterations=s.iterations,
-        deadline_hit=s.deadline_hit)
+        deadline_hit=s.deadline_hit, risk_j=s.risk(w))
 
 
 def remaining_path(result: PlanResult, from_time_s: float) -> np.ndarray:
@@ -277,6 +286,17 @@ def first_invalid_segment(result: PlanResult, grid: InflatedGrid, from_time_s: f
         return None if grid.is_valid(w)[0] else (0, w[0], w[0])
     bad = np.flatnonzero(~grid.path_valid(w))
     return None if not len(bad) else (int(bad[0]), w[bad[0]], w[bad[0] + 1])
+
+
+def remaining_risk(result: PlanResult, from_time_s: float, field, origin, voxel_m: float,
+                   ground_z: float = 0.0) -> float:
+    """`planners.risk.path_risk` of the part of `result` after `from_time_s` on `field` (J): the
+    price a tracked path pays on today's map, which may hold risks its plan did not see."""
+    from planners.grid import SNAP_M
+
+    if field is None or len(result.waypoints) < 2 or from_time_s >= result.times_s[-1]:
+        return 0.0
+    return path_risk(remaining_path(result, from_time_s), field, origin, voxel_m, ground_z, SNAP_M)
 
 
 def remaining_energy(result: PlanResult, from_time_s: float, costs, ground_z: float = 0.0) -> float:

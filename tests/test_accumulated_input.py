@@ -87,7 +87,7 @@ def test_chains_follow_the_generators_frame_layout():
 
 def test_auto_gives_each_module_its_checkpoints_input():
     cfg = SimpleNamespace(map=MapConfig(), perception_uses_map_scan=False, prediction_min_confidence=0.0,
-                          prediction_persistence=1, perception_period_s=0.5, latency_mode=False)
+                          prediction_persistence=1, prediction_risk_min_confidence=None, perception_period_s=0.5, latency_mode=False)
     assert cfg.map.input_mode == "auto"
     assert Perceiving(SimpleNamespace(input_mode="accumulated"), cfg, (0, 0)).input_mode == "accumulated"
     assert Perceiving(SimpleNamespace(), cfg, (0, 0)).input_mode == "scan"      # oracle, none

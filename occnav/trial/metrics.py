@@ -101,6 +101,11 @@ def trial_row(*, world, spec, module_name, seed, cfg, status, error, state, traj
         "perception_latency_mean_s": _mean(perc_lat), "perception_latency_max_s": _max(perc_lat),
         "perception_calls": len(perc_lat),
         "prediction_min_confidence": perceiving.threshold,
+        # likely-obstacle pricing (perceiving.likely_floor None: off): its floor, weight and the
+        # adopted plans that came from the cautious map
+        "prediction_risk_min_confidence": perceiving.likely_floor,
+        "prediction_risk_j_per_m": replanner.risk_j_per_m if perceiving.likely_floor is not None else 0.0,
+        "cautious_plans": replanner.cautious_plans,
         "collisions": int(len(s.collision_ids)) if s.collided else 0,
         "min_clearance_m": _finite_or_none(clearance.min_clearance(traj[:, 1:4])),
         "goal_distance_m": float(np.linalg.norm(s.position - goal)),

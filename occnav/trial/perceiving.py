@@ -17,6 +17,9 @@ map only through these rules, so that a wrong prediction can slow a trial but ne
 - the robot's own column and the goal's are never covered (`prediction_clear_radius_m`);
 - the planner falls back to the observed map when the completed one has no path
   (`occnav.trial.replanning`).
+- likely, not sure: with `TrialConfig.prediction_risk_min_confidence`, a voxel whose p(obstacle)
+  reaches that floor but not the gate enters the map's likely layer instead (`VoxelMap.likely`);
+  it blocks nothing, and the planner prices driving past it (`occnav.trial.replanning`).
 In `latency_mode` a prediction takes effect its measured run time (sim s) after its input.
 """
 from __future__ import annotations
@@ -50,6 +53,16 @@ def gate(completion, threshold: float, free_classes=()) -> np.ndarray:
     return out
 
 
+def likely(completion, floor: float, threshold: float, free_classes=()) -> np.ndarray | None:
+    """float32 [X, Y, Z]: p(obstacle) where it reaches `floor` but not `threshold` (0 elsewhere);
+    None without probabilities."""
+    if completion.probs is None:
+        return None
+    from occrwkv.fusion import obstacle_probability  # imports torch: only when pricing
+    p = obstacle_probability(np.asarray(completion.probs), free_classes)
+    return np.where((p >= floor) & (p < threshold), p, 0.0).astype(np.float32)
+
+
 class Perceiving:
     def __init__(self, module, cfg, goal):
         self.module, self.cfg, self.goal = module, cfg, np.asarray(goal, dtype=np.float64)
@@ -59,6 +72,9 @@ class Perceiving:
         # "auto": the input the module's checkpoint was trained on (occnav.mapping.local_input)
         self.input_mode = (cfg.map.input_mode if cfg.map.input_mode != "auto"
                            else getattr(module, "input_mode", "scan"))
+        floor = cfg.prediction_risk_min_confidence
+        # the likely layer needs a gate above its floor: an ungated module's voxels are all obstacles
+        self.likely_floor = floor if floor is not None and floor < self.threshold else None
         gating = self.threshold > 0 and hasattr(module, "with_probs")
         if gating:
             module.with_probs = True   # the gate needs the softmax the map alone would skip
@@ -66,7 +82,7 @@ class Perceiving:
             module.with_labels = not gating  # the gate rebuilds labels from the probabilities
         self.next_s = 0.0
         self.latencies_s: list[float] = []
-        self.pending = None        # latency mode: (apply_at_s, labels, grid pose)
+        self.pending = None        # latency mode: (apply_at_s, labels, grid pose, likely p or None)
         self.fuse_wall_s = 0.0
 
     def tick(self, t: float, robot, sensing) -> bool:
@@ -79,22 +95,26 @@ class Perceiving:
             t0 = time.perf_counter()
             completion = self.module.complete(scan, occupancy, points, pose)
             self.latencies_s.append(time.perf_counter() - t0)
-            labels = gate(completion, self.threshold, self.cfg.map.predicted_exclude_classes)
+            free = self.cfg.map.predicted_exclude_classes
+            labels = gate(completion, self.threshold, free)
+            soft = None if self.likely_floor is None else likely(completion, self.likely_floor, self.threshold, free)
             sensing.wall_s["perception"] += time.perf_counter() - t0
             if self.cfg.latency_mode:
-                self.pending = (t + self.latencies_s[-1], labels, pose)
+                self.pending = (t + self.latencies_s[-1], labels, pose, soft)
             else:
-                self._fuse(sensing.map, labels, pose, position)
+                self._fuse(sensing.map, labels, pose, soft, position)
                 changed = True
             self.next_s += self.cfg.perception_period_s
         if self.pending is not None and t >= self.pending[0] - EPS_S:
-            self._fuse(sensing.map, self.pending[1], self.pending[2], position)
+            self._fuse(sensing.map, *self.pending[1:], position=position)
             self.pending, changed = None, True
         return changed
 
-    def _fuse(self, vmap, labels, pose, position) -> None:
+    def _fuse(self, vmap, labels, pose, soft=None, position=None) -> None:
         t0 = time.perf_counter()
         vmap.insert_prediction(labels, self.module.grid, pose, self.persistence)
+        if soft is not None:
+            vmap.insert_likely(soft, self.module.grid, pose)
         vmap.clear_predicted_near(position, self.cfg.prediction_clear_radius_m)
         vmap.clear_predicted_near(self.goal, self.cfg.prediction_clear_radius_m)
         self.fuse_wall_s += time.perf_counter() - t0

@@ -15,6 +15,12 @@
   the robot follows that path, validated against the observed map only, so that new predictions
   do not invalidate it each cycle; the completed map is tried again every `fallback_retry_s`.
   Only when the observed map has no path either does a planning failure count.
+- Likely obstacles (`TrialConfig.prediction_risk_min_confidence`): voxels a network found likely
+  but below its gate price the driving past them (`planners.risk`), in the plans' ranking and in
+  the keep-or-replace rule; each plan on the completed map is matched by one on the cautious map,
+  where those voxels block, and the cheaper of the two by energy + risk wins (a route around a
+  wall's likely extension is then always among the candidates). The tracked path is checked on
+  the completed map either way: the cautious map only adds obstacles.
 """
 from __future__ import annotations
 
@@ -26,15 +32,19 @@ import numpy as np
 from occnav.robot import AIRBORNE
 from occnav.trial.sensing import EPS_S
 from occnav.trial.stall import StallWatch, recovery_costs
-from planners import (InflatedGrid, PlanRequest, PlanResult, blocked_mask, fence, first_invalid_segment,
-                      path_is_valid, plan, remaining_energy)
+from planners import (OCCUPIED, InflatedGrid, PlanRequest, PlanResult, blocked_mask, drive_risk_field, fence,
+                      first_invalid_segment, path_is_valid, plan, remaining_energy, remaining_risk)
+
+MAP_KINDS = ("completed", "observed", "cautious")
 
 
 class _PlannerMap:
-    """One inflated planner map (completed or observed-only), rebuilt when its obstacles change."""
+    """One inflated planner map, rebuilt when its obstacles change: "completed" (observed +
+    fused predictions), "observed" (no predictions) or "cautious" (completed + likely voxels)."""
 
-    def __init__(self, with_predictions: bool):
-        self.with_predictions = with_predictions
+    def __init__(self, kind: str):
+        assert kind in MAP_KINDS, kind
+        self.kind = kind
         self.inflated: InflatedGrid | None = None
         self.blocked = None
 
@@ -55,7 +65,10 @@ class Replanner:
         self.base_costs, self.limits = robot_cfg.planner_costs(), robot_cfg.planner_limits()
         self.costs = self.base_costs    # what plans optimise: the base costs, or a recovery's
         self.stall = StallWatch(goal, cfg.stall_recovery_s, cfg.stall_progress_m)
-        self.completed, self.observed = _PlannerMap(True), _PlannerMap(False)
+        self.completed, self.observed, self.cautious = (_PlannerMap(k) for k in MAP_KINDS)
+        self.risk_j_per_m = cfg.prediction_risk_j_per_m if cfg.prediction_risk_min_confidence is not None else 0.0
+        self.risk_field = None          # float [X, Y] J/m, or None while nothing is likely
+        self.cautious_plans = 0         # adopted plans that came from the cautious map
         self.path: PlanResult | None = None   # the path the robot tracks (its clock: the controller's)
         self.on_fallback = False        # the path was planned on the observed map
         self.map_dirty = True
@@ -68,8 +81,11 @@ class Replanner:
         self.inflate_wall_s = 0.0        # planner-map rebuilds (profiles only)
 
     # ---- the planner's view -----------------------------------------------------------
-    def request(self, position, mode: str, with_predictions: bool = True) -> PlanRequest:
+    def request(self, position, mode: str, kind: str = "completed") -> PlanRequest:
+        with_predictions = kind != "observed"
         grid, origin, voxel = self.map.planner_grid("keep", with_predictions=with_predictions)
+        if kind == "cautious":
+            grid[self.map.likely_obstacles() > 0] = OCCUPIED
         if self.cfg.fence_world_bounds:
             fence(grid)
         c, r = self.cfg, self.robot_cfg
@@ -82,10 +98,27 @@ class Replanner:
                            planner=c.planner, seed=self.seed * 1000 + self.replans + self.plan_failures,
                            ceiling_m=c.flight_ceiling_m, goal_tolerance_m=c.goal_tolerance_m,
                            max_iterations=c.planner_iterations, landing_guard_m=c.landing_guard_m,
-                           landing_seeds=seeds, landing_observed=c.observed_landings)
+                           landing_seeds=seeds, landing_observed=c.observed_landings,
+                           drive_risk_j_per_m=self.risk_field if with_predictions else None)
 
     def _refresh(self, pm: _PlannerMap, position, mode: str) -> bool:
-        return pm.refresh(self.request(position, mode, pm.with_predictions), self.cfg.unknown_policy)
+        return pm.refresh(self.request(position, mode, pm.kind), self.cfg.unknown_policy)
+
+    def _update_risk(self) -> None:
+        """The price field of the likely layer as the map holds it now (None: nothing likely)."""
+        if not self.risk_j_per_m:
+            return
+        p = self.map.likely_obstacles()
+        if not p.any():
+            self.risk_field = None
+            return
+        g, r = self.map.grid, self.robot_cfg
+        reach = r.radius_m + self.cfg.planning_margin_m + g.voxel_m   # the inflation's reach (planners.grid)
+        self.risk_field = drive_risk_field(p, float(g.origin[2]), g.voxel_m, reach, r.height_m, self.risk_j_per_m)
+
+    def _risk_of_current(self, along: float) -> float:
+        g = self.map.grid
+        return remaining_risk(self.path, along, self.risk_field, g.origin, g.voxel_m)
 
     def _basis(self) -> _PlannerMap:
         return self.observed if self.on_fallback else self.completed
@@ -109,7 +142,10 @@ class Replanner:
         fresh = False
         if self.map_dirty:
             t0 = time.perf_counter()
+            self._update_risk()
             fresh = self._refresh(self.completed, s.position, mode)
+            if self.risk_field is not None:
+                self._refresh(self.cautious, s.position, mode)
             if self.on_fallback:
                 fresh = self._refresh(self.observed, s.position, mode)
             self.map_dirty = False
@@ -129,8 +165,15 @@ class Replanner:
     def _replan(self, t, robot, s, mode, periodic, invalid) -> str | None:
         try_completed = not self.on_fallback or t >= self.next_completed_try_s - EPS_S
         res, on_fallback = None, self.on_fallback
+        from_cautious = False
         if try_completed:
             res, on_fallback = self._plan_on(self.completed, s, mode), False
+            if res.success and self.risk_field is not None:
+                if self.cautious.inflated is None:
+                    self._refresh(self.cautious, s.position, mode)
+                alt = self._plan_on(self.cautious, s, mode)
+                if alt.success and alt.energy_j + alt.risk_j < res.energy_j + res.risk_j:
+                    res, from_cautious = alt, True
         if (res is None or not res.success) and self.cfg.fallback_to_observed and self._predictions_block():
             self._refresh(self.observed, s.position, mode)
             fb = self._plan_on(self.observed, s, mode)
@@ -148,6 +191,7 @@ class Replanner:
             return None
         if res.success:
             self.replans += 1
+            self.cautious_plans += int(from_cautious)
             self.failures = 0
             self.next_plan_s = t + self.cfg.replan_period_s
             if self.cfg.latency_mode:
@@ -166,10 +210,10 @@ class Replanner:
         return None
 
     def _plan_on(self, pm: _PlannerMap, s, mode: str) -> PlanResult:
-        res = _plan_with_escape(lambda pos, m: self.request(pos, m, pm.with_predictions), pm.inflated,
+        res = _plan_with_escape(lambda pos, m: self.request(pos, m, pm.kind), pm.inflated,
                                 s.position, mode, self.cfg.escape_radius_m, self.robot_cfg.drive_speed_mps)
         if res.success and self.path is not None and self.cfg.brake_turn_deg < 180:
-            res = _brake_first(res, lambda pos, m: self.request(pos, m, pm.with_predictions), pm.inflated, s,
+            res = _brake_first(res, lambda pos, m: self.request(pos, m, pm.kind), pm.inflated, s,
                                mode, self.robot_cfg, self.cfg.brake_turn_deg)
         self.latencies_s.append(res.planning_time_s)
         self.deadline_hits += int(res.deadline_hit)
@@ -189,6 +233,8 @@ class Replanner:
             if not path_is_valid(self.path, self.completed.inflated, along):
                 return False
         old = remaining_energy(self.path, along, self.costs)
+        if self.risk_field is not None and not on_fallback:   # both priced on today's likely layer
+            return res.energy_j + res.risk_j >= (1.0 - self.cfg.replan_improvement) * (old + self._risk_of_current(along))
         return res.energy_j >= (1.0 - self.cfg.replan_improvement) * old
 
     def _adopt(self, robot, res: PlanResult, t: float, on_fallback: bool) -> None:
@@ -229,7 +275,7 @@ class Replanner:
         old = remaining_energy(self.path, along, self.costs) if self.path is not None else None
         self.log(f"t={t:.2f} pos={np.round(s.position, 2).tolist()} yaw={s.yaw:.2f} mode={s.mode} "
                  f"E={s.total_energy_j:.0f} periodic={periodic} invalid={invalid} ok={res.success} "
-                 f"fallback={on_fallback} E_new={res.energy_j:.0f} E_old={old} wp={wp} "
+                 f"fallback={on_fallback} E_new={res.energy_j:.0f} risk_new={res.risk_j:.0f} E_old={old} wp={wp} "
                  f"modes={list(res.modes)[:4]} msg={res.message}")
 
 
