@@ -136,8 +136,9 @@ class VoxelMap:
         self.streak = np.zeros(self.dims, dtype=np.uint8)  # consecutive insertions that marked each voxel
         self.hit_count = np.zeros(self.dims, dtype=np.uint8)  # returns per voxel (saturating)
         # p(obstacle) of voxels a network found likely but not sure enough for its gate (0: none):
-        # a price on driving there (`TrialConfig.prediction_risk_j_per_m`), never an obstacle
+        # a price on driving there (`TrialConfig.prediction_risk_j`), never an obstacle
         self.likely = np.zeros(self.dims, dtype=np.float32)
+        self.likely_streak = np.zeros(self.dims, dtype=np.uint8)
         self._box_lo = self.grid.origin
         self._box_hi = self.grid.origin + np.array(self.dims) * c.voxel_m
         self.n_scans = 0
@@ -280,11 +281,13 @@ class VoxelMap:
             return np.broadcast_to(self.window_columns(grid, pose)[:, :, None], self.dims) | now
         return now   # accumulate: nothing is ever taken back
 
-    def insert_likely(self, p: np.ndarray, grid: GridSpec = NAV_GRID, pose=(0.0, 0.0, 0.0, 0.0)) -> int:
+    def insert_likely(self, p: np.ndarray, grid: GridSpec = NAV_GRID, pose=(0.0, 0.0, 0.0, 0.0),
+                      persistence: int = 1) -> int:
         """Set the likely layer from a local grid of p(obstacle) [X,Y,Z] (0 where a voxel is not
-        likely), under the same policy as the predicted layer, without persistence: it only prices
-        routes. Where several local voxels fall in one map voxel the largest p counts. Returns the
-        number of likely map voxels."""
+        likely), under the same policy and persistence as the predicted layer: a voxel likely in one
+        cycle and not the next would otherwise make the tracked route's price flicker, and the robot
+        turn back and forth between routes. Where several local voxels fall in one map voxel the
+        largest p counts. Returns the number of likely map voxels."""
         p = np.asarray(p, dtype=np.float32)
         idx = np.argwhere(p > 0)
         now = np.zeros(self.dims, dtype=np.float32)
@@ -295,8 +298,11 @@ class VoxelMap:
             cells, inside = self.grid.index(world[keep])
             flat = np.ravel_multi_index(tuple(cells[inside].T), self.dims)
             np.maximum.at(now.reshape(-1), flat, vals[inside])
-        covered = self._covered(grid, pose, now > 0)
-        self.likely[covered] = now[covered]
+        marked = now > 0
+        covered = self._covered(grid, pose, marked)
+        self.likely_streak[covered & ~marked] = 0
+        self.likely_streak[marked] = np.minimum(self.likely_streak[marked].astype(np.int16) + 1, 255)
+        self.likely[covered] = np.where(self.likely_streak[covered] >= persistence, now[covered], 0.0)
         return int((self.likely > 0).sum())
 
     def likely_obstacles(self) -> np.ndarray:

@@ -114,7 +114,7 @@ class Perceiving:
         t0 = time.perf_counter()
         vmap.insert_prediction(labels, self.module.grid, pose, self.persistence)
         if soft is not None:
-            vmap.insert_likely(soft, self.module.grid, pose)
+            vmap.insert_likely(soft, self.module.grid, pose, self.persistence)
         vmap.clear_predicted_near(position, self.cfg.prediction_clear_radius_m)
         vmap.clear_predicted_near(self.goal, self.cfg.prediction_clear_radius_m)
         self.fuse_wall_s += time.perf_counter() - t0
