@@ -282,7 +282,7 @@ def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None
     if trial["prediction_risk_min_confidence"] is None or module is None:
         # added later (session 18), off = as before; a module without weights has no probabilities
         # to price, so its rows (none, the oracles) keep their keys either way
-        del trial["prediction_risk_min_confidence"], trial["prediction_risk_j"]
+        del trial["prediction_risk_min_confidence"], trial["prediction_risk_j_per_m"]
     if trial["map"]["input_mode"] == "auto":
         # the input the module gets: auto is scan for every checkpoint older than it (so their
         # rows keep their keys) and the checkpoint's own mode otherwise, never the forced one's key

@@ -136,7 +136,7 @@ class VoxelMap:
         self.streak = np.zeros(self.dims, dtype=np.uint8)  # consecutive insertions that marked each voxel
         self.hit_count = np.zeros(self.dims, dtype=np.uint8)  # returns per voxel (saturating)
         # p(obstacle) of voxels a network found likely but not sure enough for its gate (0: none):
-        # a price on driving there (`TrialConfig.prediction_risk_j`), never an obstacle
+        # a price on driving there (`TrialConfig.prediction_risk_j_per_m`), never an obstacle
         self.likely = np.zeros(self.dims, dtype=np.float32)
         self.likely_streak = np.zeros(self.dims, dtype=np.uint8)
         self._box_lo = self.grid.origin
@@ -283,11 +283,14 @@ class VoxelMap:
 
     def insert_likely(self, p: np.ndarray, grid: GridSpec = NAV_GRID, pose=(0.0, 0.0, 0.0, 0.0),
                       persistence: int = 1) -> int:
-        """Set the likely layer from a local grid of p(obstacle) [X,Y,Z] (0 where a voxel is not
-        likely), under the same policy and persistence as the predicted layer: a voxel likely in one
-        cycle and not the next would otherwise make the tracked route's price flicker, and the robot
-        turn back and forth between routes. Where several local voxels fall in one map voxel the
-        largest p counts. Returns the number of likely map voxels."""
+        """Add a local grid of p(obstacle) [X,Y,Z] (0 where a voxel is not likely) to the likely
+        layer. A voxel enters once `persistence` consecutive insertions marked it, and then stays,
+        at the largest p it was given, until the scans observe it (`likely_obstacles`) or the robot
+        or goal clears it: unlike the predicted layer it is never replaced by the next window. Its
+        price decides which route the robot tracks, and a price that comes and goes with each
+        cycle's guesses (p near the floor, a window that turns with the robot) made it turn back
+        and forth between routes. Where several local voxels fall in one map voxel the largest p
+        counts. Returns the number of likely map voxels."""
         p = np.asarray(p, dtype=np.float32)
         idx = np.argwhere(p > 0)
         now = np.zeros(self.dims, dtype=np.float32)
@@ -302,7 +305,8 @@ class VoxelMap:
         covered = self._covered(grid, pose, marked)
         self.likely_streak[covered & ~marked] = 0
         self.likely_streak[marked] = np.minimum(self.likely_streak[marked].astype(np.int16) + 1, 255)
-        self.likely[covered] = np.where(self.likely_streak[covered] >= persistence, now[covered], 0.0)
+        enter = marked & (self.likely_streak >= persistence)
+        self.likely[enter] = np.maximum(self.likely[enter], now[enter])
         return int((self.likely > 0).sum())
 
     def likely_obstacles(self) -> np.ndarray:

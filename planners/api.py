@@ -111,11 +111,11 @@ class PlanRequest:
     # decide. A LiDAR cannot see under itself (its lowest beam, its minimum range), so a box met
     # only by the blind cone leaves no occupied voxel for the guard to grow from
     landing_observed: bool = False
-    # float [X, Y] (None: none): the price of each column, in J, which a driven path pays for each
-    # rise along it (`planners.risk`: a price on likely but unconfirmed obstacles). It ranks
+    # float [X, Y] (None: none): an extra cost per metre driven through each column, in J
+    # (`planners.risk.drive_risk_field`: a price on likely but unconfirmed obstacles). It ranks
     # hybridconnect's candidates and the flight repairs (energy + risk) and is reported in
     # `PlanResult.risk_j`; the OMPL search and `energy_j` do not include it
-    drive_risk_j: np.ndarray | None = None
+    drive_risk_j_per_m: np.ndarray | None = None
 
     def __post_init__(self):
         """A bad request fails here as a PlannerError, not inside the search."""
@@ -126,10 +126,10 @@ class PlanRequest:
             raise PlannerError(f"must be > 0 or None (off), got {self.landing_guard_m!r}", "landing_guard_m")
         if self.landing_observed and self.landing_guard_m is None:
             raise PlannerError("needs landing_guard_m (the map an unobserved landing falls back to)", "landing_observed")
-        r = self.drive_risk_j
+        r = self.drive_risk_j_per_m
         if r is not None and (np.shape(r) != np.shape(self.grid)[:2] or not np.all(np.asarray(r) >= 0)):
             raise PlannerError(f"must be a non-negative [X, Y] array matching the grid {np.shape(self.grid)[:2]}, "
-                               f"got shape {np.shape(r)}", "drive_risk_j")
+                               f"got shape {np.shape(r)}", "drive_risk_j_per_m")
 
 
 @dataclass
@@ -147,7 +147,7 @@ class PlanResult:
     speeds_mps: np.ndarray = field(default_factory=lambda: np.zeros(0))      # [N] speed at each waypoint
     iterations: int = 0                                                        # OMPL planner iterations used
     deadline_hit: bool = False   # the wall-clock safety net cut a search: not reproducible
-    risk_j: float = 0.0          # `PlanRequest.drive_risk_j` paid by the driven parts (not in energy_j)
+    risk_j: float = 0.0          # `PlanRequest.drive_risk_j_per_m` along the driven parts (not in energy_j)
 
 
 def blocked_mask(grid: np.ndarray, unknown_policy: str = "optimistic") -> np.ndarray:

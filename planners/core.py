@@ -113,12 +113,12 @@ class _Searcher:
         return path_energy(w, self.req.costs, self.g.ground_z, self.g.snap_m)
 
     def risk(self, w) -> float:
-        return path_risk(w, self.req.drive_risk_j, self.g.origin, self.g.voxel_m, self.g.ground_z, self.g.snap_m)
+        return path_risk(w, self.req.drive_risk_j_per_m, self.g.origin, self.g.voxel_m, self.g.ground_z, self.g.snap_m)
 
     def cost(self, w) -> float:
         """What candidates are ranked by: the energy, plus the request's price on risky driving."""
         e = self.energy(w)
-        return e if self.req.drive_risk_j is None else e + self.risk(w)
+        return e if self.req.drive_risk_j_per_m is None else e + self.risk(w)
 
     def ground_leg(self, a, b, seed: int):
         """Drive-only path a -> b (None: none found); a bare point when a == b."""

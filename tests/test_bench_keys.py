@@ -83,9 +83,9 @@ def test_the_likely_obstacle_price_is_in_a_network_modules_key_only_when_on():
 
     fp = module_fingerprint("occrwkv", None)
     off = TrialConfig()
-    on = dataclasses.replace(off, prediction_risk_min_confidence=0.4, prediction_risk_j=300.0)
+    on = dataclasses.replace(off, prediction_risk_min_confidence=0.4, prediction_risk_j_per_m=300.0)
     assert config_hash(on, None, fp) != config_hash(off, None, fp)
-    assert config_hash(on, None, fp) != config_hash(dataclasses.replace(on, prediction_risk_j=1000.0), None, fp)
-    assert config_hash(off, None, fp) == config_hash(dataclasses.replace(off, prediction_risk_j=5.0), None, fp)
+    assert config_hash(on, None, fp) != config_hash(dataclasses.replace(on, prediction_risk_j_per_m=1000.0), None, fp)
+    assert config_hash(off, None, fp) == config_hash(dataclasses.replace(off, prediction_risk_j_per_m=5.0), None, fp)
     # none and the oracles have no probabilities: their rows are the same and keep their keys
     assert config_hash(on, None, None) == config_hash(off, None, None)

@@ -20,53 +20,45 @@ def test_the_field_prices_the_columns_a_driving_body_would_touch():
     p = np.zeros((11, 11, 8), np.float32)
     p[5, 5, 1] = 0.5          # in the body's layers (ground z 0, origin z -0.1, height 0.3)
     p[0, 0, 6] = 0.9          # far above the body: no price
-    f = drive_risk_field(p, origin_z=-0.1, voxel_m=0.2, reach_m=0.45, height_m=0.3, weight_j=100.0)
+    f = drive_risk_field(p, origin_z=-0.1, voxel_m=0.2, reach_m=0.45, height_m=0.3, weight_j_per_m=100.0)
     assert f[5, 5] == pytest.approx(50.0) and f[5, 7] == pytest.approx(50.0) and f[6, 6] == pytest.approx(50.0)
     assert f[5, 8] == 0 and f[7, 7] == 0 and f[0, 0] == 0     # beyond the reach (0.6 m, 0.57 m) and above
 
 
-def test_a_path_pays_each_likely_obstacle_it_enters_once_and_nothing_for_flying_over():
-    field = np.zeros((20, 20), np.float32)
-    field[5, :] = 10.0                                        # a band across x = 1.0 .. 1.2
-    field[12:, 10] = 4.0                                      # a band along y = 2.0 .. 2.2, from x = 2.4
-    o = (0.0, 0.0, 0.0)
-    across = np.array([[0.1, 1.0, 0.0], [1.9, 1.0, 0.0]])
-    assert path_risk(across, field, o, 0.2) == pytest.approx(10.0)
-    along = np.array([[0.1, 2.1, 0.0], [3.9, 2.1, 0.0]])     # crosses the first, then runs 1.6 m in the second
-    assert path_risk(along, field, o, 0.2) == pytest.approx(14.0)
+def test_path_risk_integrates_the_field_over_driving_only():
+    field = np.zeros((10, 10), np.float32)
+    field[5, :] = 10.0                                        # a 0.2 m band across x = 1.0 .. 1.2
+    drive = np.array([[0.1, 1.0, 0.0], [1.9, 1.0, 0.0]])
+    assert path_risk(drive, field, (0.0, 0.0, 0.0), 0.2) == pytest.approx(10.0 * 0.2, rel=0.06)
+    along = np.array([[1.1, 0.1, 0.0], [1.1, 1.9, 0.0]])     # 1.8 m beside (inside) the band
+    assert path_risk(along, field, (0.0, 0.0, 0.0), 0.2) == pytest.approx(10.0 * 1.8)
     hop = np.array([[0.1, 1.0, 0.0], [0.5, 1.0, 1.0], [1.5, 1.0, 1.0], [1.9, 1.0, 0.0]])
-    assert path_risk(hop, field, o, 0.2) == 0.0               # flown over: the band cannot cut it
-    land_in = np.array([[0.1, 1.0, 0.0], [0.5, 1.0, 1.0], [1.1, 1.0, 1.0], [1.1, 1.0, 0.0], [1.9, 1.0, 0.0]])
-    assert path_risk(land_in, field, o, 0.2) == pytest.approx(10.0)   # a landing in it enters it
-    assert path_risk(across, None, o, 0.2) == 0.0
+    assert path_risk(hop, field, (0.0, 0.0, 0.0), 0.2) == 0.0   # flown over: the band cannot cut it
+    assert path_risk(drive, None, (0.0, 0.0, 0.0), 0.2) == 0.0
 
 
 def test_a_risk_field_of_the_wrong_shape_is_refused_naming_the_field():
     grid = np.full((10, 10, 8), FREE, np.int8)
-    with pytest.raises(PlannerError, match="drive_risk_j"):
+    with pytest.raises(PlannerError, match="drive_risk_j_per_m"):
         PlanRequest(grid=grid, origin=(0, 0, -0.1), voxel_m=0.2, start=(0.3, 0.3, 0), goal=(1.5, 1.5, 0),
-                    costs=COSTS, drive_risk_j=np.zeros((9, 10)))
+                    costs=COSTS, drive_risk_j_per_m=np.zeros((9, 10)))
 
 
-def test_the_likely_layer_follows_the_window_and_never_covers_observed_voxels():
+def test_the_likely_layer_keeps_a_voxel_until_it_is_observed_and_never_covers_observed_ones():
     vm = VoxelMap((0.0, -3.2, 12.8, 3.2), MapConfig())
     grid = GridSpec(lims=((0.0, 6.4), (-3.2, 3.2), (-0.1, 3.1)), voxel_m=0.2)
     p = np.zeros(grid.dims, np.float32)
     p[10, 16, 2] = 0.45
-    vm.insert_likely(p, grid, (0.0, 0.0, 0.0, 0.0))
-    (i, j, k), = np.argwhere(vm.likely > 0)
-    assert vm.likely[i, j, k] == pytest.approx(0.45)
-    vm.observed[i, j, k] = True
-    assert not vm.likely_obstacles().any()                    # observed wins here too
-    vm.observed[i, j, k] = False
-    vm.insert_likely(np.zeros(grid.dims, np.float32), grid, (6.4, 0.0, 0.0, 0.0))
-    assert vm.likely[i, j, k] > 0                             # a window elsewhere takes nothing back
-    vm.insert_likely(np.zeros(grid.dims, np.float32), grid, (0.0, 0.0, 0.0, 0.0))
-    assert not vm.likely.any()                                # the same window, now empty
     vm.insert_likely(p, grid, (0.0, 0.0, 0.0, 0.0), persistence=2)
     assert not vm.likely.any()                                # once is not enough with persistence 2
     vm.insert_likely(p, grid, (0.0, 0.0, 0.0, 0.0), persistence=2)
-    assert vm.likely[i, j, k] > 0
+    (i, j, k), = np.argwhere(vm.likely > 0)
+    assert vm.likely[i, j, k] == pytest.approx(0.45)
+    vm.insert_likely(np.zeros(grid.dims, np.float32), grid, (0.0, 0.0, 0.0, 0.0), persistence=2)
+    assert vm.likely[i, j, k] == pytest.approx(0.45)          # the next window's silence takes nothing back
+    vm.observed[i, j, k] = True
+    assert not vm.likely_obstacles().any()                    # what the scans saw decides
+    vm.observed[i, j, k] = False
     vm.clear_predicted_near(((i + 0.5) * 0.2, -3.2 + (j + 0.5) * 0.2), 0.5)
     assert not vm.likely.any()                                # the robot's and the goal's columns
 
@@ -82,9 +74,9 @@ def test_likely_keeps_p_between_the_floor_and_the_gate():
 
 
 @pytest.mark.parametrize("fields, bad", [
-    ({"prediction_risk_min_confidence": 1.2, "prediction_risk_j": 100.0}, "trial.prediction_risk_min_confidence"),
-    ({"prediction_risk_min_confidence": 0.4}, "trial.prediction_risk_j"),
-    ({"prediction_risk_j": -1.0}, "trial.prediction_risk_j")])
+    ({"prediction_risk_min_confidence": 1.2, "prediction_risk_j_per_m": 100.0}, "trial.prediction_risk_min_confidence"),
+    ({"prediction_risk_min_confidence": 0.4}, "trial.prediction_risk_j_per_m"),
+    ({"prediction_risk_j_per_m": -1.0}, "trial.prediction_risk_j_per_m")])
 def test_bad_risk_settings_are_one_line_errors_naming_the_field(fields, bad):
     with pytest.raises(ConfigError, match=bad):
         TrialConfig.from_dict(fields, "x.yaml")
@@ -132,7 +124,7 @@ def test_a_priced_likely_wall_is_driven_round_and_an_unpriced_one_changes_nothin
     assert off["cautious_plans"] == 0 and off["prediction_risk_min_confidence"] is None
     assert max(abs(y) for _, _, y, _, _ in off["trajectory"]) < 0.5        # straight through
 
-    priced = TrialConfig(**{**TINY.__dict__, "prediction_risk_min_confidence": 0.4, "prediction_risk_j": 1000.0})
+    priced = TrialConfig(**{**TINY.__dict__, "prediction_risk_min_confidence": 0.4, "prediction_risk_j_per_m": 1000.0})
     row = run_trial(str(path), LikelyBand(), 0, priced)
     assert row["status"] == "success" and row["cautious_plans"] >= 1
     assert max(abs(y) for _, _, y, _, _ in row["trajectory"]) > 1.6        # round the band's end

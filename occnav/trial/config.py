@@ -86,14 +86,15 @@ class TrialConfig:
     prediction_persistence: int = 2
     # A price on likely obstacles (occnav/trial/replanning.py, planners/risk.py): a network's voxel
     # whose p(obstacle) reaches this floor but not the gate (in `prediction_persistence`
-    # consecutive cycles, like the gate's) blocks nothing, but a driven route that enters its reach
-    # (the body's inflation) pays p x `prediction_risk_j` once when plans are ranked and weighed
-    # against the tracked path; and the planner also tries the map on which those voxels block, so
-    # that a route around them is among the candidates. A wall's hidden extent is never precise
-    # enough for the gate, yet a route through it is often cut.
+    # consecutive cycles, like the gate's; it then stays until the scans observe it) blocks nothing,
+    # but each metre driven within its reach (the body's inflation) costs p x
+    # `prediction_risk_j_per_m` more when plans are ranked and weighed against the tracked path; and
+    # the planner also tries the map on which those voxels block, so that a route around them is
+    # among the candidates. A wall's hidden extent is never precise enough for the gate, yet a route
+    # along it is often cut, and the longer it runs beside it the more surely.
     # None: off (the floor must lie below the module's gate; for modules without one it is off)
     prediction_risk_min_confidence: float | None = None
-    prediction_risk_j: float = 0.0
+    prediction_risk_j_per_m: float = 0.0
     # when the completed map has no path, plan on the observed map (and count it in the row)
     # instead of failing: a hallucinated wall may slow a trial, never end it
     fallback_to_observed: bool = True
@@ -142,11 +143,11 @@ class TrialConfig:
         r = self.prediction_risk_min_confidence
         if r is not None and not 0.0 < r < 1.0:
             raise ConfigError(None, "trial.prediction_risk_min_confidence", f"must be in (0, 1) or null (off), got {r!r}")
-        if r is not None and not self.prediction_risk_j > 0:
-            raise ConfigError(None, "trial.prediction_risk_j",
-                              f"must be > 0 with prediction_risk_min_confidence set, got {self.prediction_risk_j!r}")
-        if not self.prediction_risk_j >= 0:
-            raise ConfigError(None, "trial.prediction_risk_j", f"must be >= 0, got {self.prediction_risk_j!r}")
+        if r is not None and not self.prediction_risk_j_per_m > 0:
+            raise ConfigError(None, "trial.prediction_risk_j_per_m",
+                              f"must be > 0 with prediction_risk_min_confidence set, got {self.prediction_risk_j_per_m!r}")
+        if not self.prediction_risk_j_per_m >= 0:
+            raise ConfigError(None, "trial.prediction_risk_j_per_m", f"must be >= 0, got {self.prediction_risk_j_per_m!r}")
         if not 1 <= self.prediction_persistence <= 255:
             raise ConfigError(None, "trial.prediction_persistence", f"must be in 1..255, got {self.prediction_persistence!r}")
         if self.unknown_policy not in ("optimistic", "pessimistic"):

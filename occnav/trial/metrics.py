@@ -104,7 +104,7 @@ def trial_row(*, world, spec, module_name, seed, cfg, status, error, state, traj
         # likely-obstacle pricing (perceiving.likely_floor None: off): its floor, weight and the
         # adopted plans that came from the cautious map
         "prediction_risk_min_confidence": perceiving.likely_floor,
-        "prediction_risk_j": replanner.risk_j if perceiving.likely_floor is not None else 0.0,
+        "prediction_risk_j_per_m": replanner.risk_j_per_m if perceiving.likely_floor is not None else 0.0,
         "cautious_plans": replanner.cautious_plans,
         "collisions": int(len(s.collision_ids)) if s.collided else 0,
         "min_clearance_m": _finite_or_none(clearance.min_clearance(traj[:, 1:4])),

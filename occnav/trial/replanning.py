@@ -66,8 +66,8 @@ class Replanner:
         self.costs = self.base_costs    # what plans optimise: the base costs, or a recovery's
         self.stall = StallWatch(goal, cfg.stall_recovery_s, cfg.stall_progress_m)
         self.completed, self.observed, self.cautious = (_PlannerMap(k) for k in MAP_KINDS)
-        self.risk_j = cfg.prediction_risk_j if cfg.prediction_risk_min_confidence is not None else 0.0
-        self.risk_field = None          # float [X, Y] J, or None while nothing is likely
+        self.risk_j_per_m = cfg.prediction_risk_j_per_m if cfg.prediction_risk_min_confidence is not None else 0.0
+        self.risk_field = None          # float [X, Y] J/m, or None while nothing is likely
         self.cautious_plans = 0         # adopted plans that came from the cautious map
         self.path: PlanResult | None = None   # the path the robot tracks (its clock: the controller's)
         self.on_fallback = False        # the path was planned on the observed map
@@ -99,14 +99,14 @@ class Replanner:
                            ceiling_m=c.flight_ceiling_m, goal_tolerance_m=c.goal_tolerance_m,
                            max_iterations=c.planner_iterations, landing_guard_m=c.landing_guard_m,
                            landing_seeds=seeds, landing_observed=c.observed_landings,
-                           drive_risk_j=self.risk_field if with_predictions else None)
+                           drive_risk_j_per_m=self.risk_field if with_predictions else None)
 
     def _refresh(self, pm: _PlannerMap, position, mode: str) -> bool:
         return pm.refresh(self.request(position, mode, pm.kind), self.cfg.unknown_policy)
 
     def _update_risk(self) -> None:
         """The price field of the likely layer as the map holds it now (None: nothing likely)."""
-        if not self.risk_j:
+        if not self.risk_j_per_m:
             return
         p = self.map.likely_obstacles()
         if not p.any():
@@ -114,7 +114,7 @@ class Replanner:
             return
         g, r = self.map.grid, self.robot_cfg
         reach = r.radius_m + self.cfg.planning_margin_m + g.voxel_m   # the inflation's reach (planners.grid)
-        self.risk_field = drive_risk_field(p, float(g.origin[2]), g.voxel_m, reach, r.height_m, self.risk_j)
+        self.risk_field = drive_risk_field(p, float(g.origin[2]), g.voxel_m, reach, r.height_m, self.risk_j_per_m)
 
     def _risk_of_current(self, along: float) -> float:
         g = self.map.grid
