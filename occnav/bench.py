@@ -160,6 +160,29 @@ def load_experiment(path: str | Path | None = None) -> Experiment:
                       trials_per_world=n, seed=seed, trial=config)
 
 
+def override_trial(trial: TrialConfig, items) -> TrialConfig:
+    """`trial` with `--set trial.FIELD=VALUE` items applied (VALUE is YAML: 400, null, [1, 2];
+    nested fields as trial.map.FIELD), validated as the experiment file's `trial:` mapping is."""
+    data = trial.to_dict()
+    for item in items:
+        key, sep, text = item.partition("=")
+        parts = key.strip().split(".")
+        if not sep or parts[0] != "trial" or len(parts) < 2 or not all(parts):
+            raise ConfigError(None, "--set", f"expected trial.FIELD=VALUE, got {item!r}")
+        node = data
+        for name in parts[1:-1]:
+            if not isinstance(node.get(name), dict):
+                raise ConfigError(None, "--set", f"{key}: {'.'.join(parts[:-1])} is not a mapping of fields")
+            node = node[name]
+        if parts[-1] not in node:
+            raise ConfigError(None, "--set", f"{key}: unknown field")
+        try:
+            node[parts[-1]] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ConfigError(None, "--set", f"{key}: {text!r} is not a YAML value") from None
+    return TrialConfig.from_dict(data, "--set")
+
+
 # ---- up-front checks: the commands run them before any simulation ------------------------
 def check_seed(seed: int, field: str = "--seed", file: str | None = None) -> int:
     """numpy (and so every trial and generator) takes seeds >= 0 only."""

@@ -128,12 +128,27 @@ def test_every_yaml_file_refuses_a_duplicate_key(tmp_path):
     (["--perception", "none,none"], "--perception: 'none' given twice"),
     (["--perception", "none,,oracle"], "--perception: an empty module name"),
     (["--trials", str(10 ** 12), "--workers", "1"], "--trials: at most 10000 trials per world"),
+    (["--set", "trial.no_such=1"], "--set: trial.no_such: unknown field"),
+    (["--set", "lidar_h_res=5"], "--set: expected trial.FIELD=VALUE, got 'lidar_h_res=5'"),
+    (["--set", "trial.lidar_h_res=0"], "--set: trial.lidar_h_res: must be >= 1"),
+    (["--set", "trial.lidar.x=1"], "--set: trial.lidar.x: trial.lidar is not a mapping of fields"),
 ])
 def test_bench_bad_flags_fail_up_front(experiment, tmp_path, capsys, no_work, extra, words):
     out = tmp_path / "o"
     line = fails(capsys, ["bench", experiment, "--out", str(out), "--no-plots", "--no-progress", *extra])
     assert words in line, line
     assert not out.exists()
+
+
+def test_bench_set_changes_one_trial_setting_and_keeps_the_rest():
+    from occnav.bench import load_experiment, override_trial
+
+    trial = load_experiment().trial
+    new = override_trial(trial, ["trial.prediction_risk_min_confidence=0.4", "trial.prediction_risk_j=400",
+                                 "trial.map.carve_stride=1"])
+    assert (new.prediction_risk_min_confidence, new.prediction_risk_j, new.map.carve_stride) == (0.4, 400, 1)
+    assert new.lidar_h_res == trial.lidar_h_res and new.map.prediction_policy == trial.map.prediction_policy
+    assert override_trial(trial, ["trial.landing_guard_m=null"]).landing_guard_m is None
 
 
 @pytest.mark.parametrize("text,words", [

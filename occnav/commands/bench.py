@@ -15,6 +15,9 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=None, help="first trial seed")
     p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=FILE",
                    help="checkpoint of a module, e.g. occrwkv=path.pt (repeatable)")
+    p.add_argument("--set", action="append", default=[], metavar="trial.FIELD=VALUE", dest="overrides",
+                   help="change one trial setting of the experiment (YAML value; repeatable), e.g. "
+                        "trial.prediction_risk_j=400 or trial.map.carve_stride=1; it enters the task keys")
     p.add_argument("--out", default="results/table3")
     p.add_argument("--workers", type=int, default=None, help="processes (default: CPU count; 0: in this process)")
     p.add_argument("--backend", choices=("pool", "ray"), default="pool")
@@ -34,7 +37,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from occnav.bench import (check_device, check_out_dir, check_perception_names, check_rows_file, check_seed,
-                              check_trials, check_workers, load_experiment, run_bench)
+                              check_trials, check_workers, load_experiment, override_trial, run_bench)
     from occnav.errors import ConfigError
 
     # the flags first: nothing may start on a sweep that cannot write its rows
@@ -54,6 +57,8 @@ def run(args) -> int:
     check_rows_file(f"{args.out}/trials.jsonl")
     exp = load_experiment(args.experiment)
     changes = {}
+    if args.overrides:
+        changes["trial"] = override_trial(exp.trial, args.overrides)
     if args.worlds:
         changes["worlds"] = tuple(args.worlds)
     ck = dict(exp.checkpoints)
