@@ -11,6 +11,9 @@ or held-out worlds: it is how a choice is made.
 
     .venv/bin/python experiments/validate_candidate.py occrwkv/weights/occrwkv_nav_r10.pt \\
         --base docs/results/nav_val_s16_trials.jsonl --out results/r10_nav_val
+    .venv/bin/python experiments/validate_candidate.py occrwkv/weights/occrwkv_nav.pt \\
+        --base docs/results/nav_val_s16_trials.jsonl --out results/r11e \\
+        --set trial.prediction_risk_min_confidence=0.4 --set trial.prediction_risk_j_per_m=300
 Exit status 0 when the candidate passes, 1 when it does not, 2 on bad input.
 """
 from __future__ import annotations
@@ -45,6 +48,9 @@ def main() -> int:
     ap.add_argument("--experiments", nargs="+", default=list(VALIDATION))
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--set", action="append", default=[], metavar="trial.FIELD=VALUE", dest="overrides",
+                    help="a trial setting the candidate changes (passed to occnav bench --set; repeatable): "
+                         "a rule about a setting rather than a checkpoint runs the shipped checkpoint with it")
     ap.add_argument("--max-time", type=float, default=1.03, help="bar on the geo-mean time ratio")
     ap.add_argument("--max-energy", type=float, default=0.97, help="bar on the geo-mean energy ratio")
     args = ap.parse_args()
@@ -79,6 +85,8 @@ def main() -> int:
             cmd = [sys.executable, "-m", "occnav.cli", "bench", experiment, "--perception", args.module,
                    "--checkpoint", f"{args.module}={args.checkpoint}", "--seed", str(seed), "--out", str(out),
                    "--workers", str(args.workers), "--no-progress", "--no-plots", "--resume"]
+            for item in args.overrides:
+                cmd += ["--set", item]
             print("$", " ".join(cmd), flush=True)
             if subprocess.run(cmd, cwd=ROOT).returncode != 0:
                 print(f"{out}: the benchmark failed (see above)", file=sys.stderr)

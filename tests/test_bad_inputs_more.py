@@ -144,9 +144,9 @@ def test_bench_set_changes_one_trial_setting_and_keeps_the_rest():
     from occnav.bench import load_experiment, override_trial
 
     trial = load_experiment().trial
-    new = override_trial(trial, ["trial.prediction_risk_min_confidence=0.4", "trial.prediction_risk_j=400",
+    new = override_trial(trial, ["trial.prediction_risk_min_confidence=0.4", "trial.prediction_risk_j_per_m=400",
                                  "trial.map.carve_stride=1"])
-    assert (new.prediction_risk_min_confidence, new.prediction_risk_j, new.map.carve_stride) == (0.4, 400, 1)
+    assert (new.prediction_risk_min_confidence, new.prediction_risk_j_per_m, new.map.carve_stride) == (0.4, 400, 1)
     assert new.lidar_h_res == trial.lidar_h_res and new.map.prediction_policy == trial.map.prediction_policy
     assert override_trial(trial, ["trial.landing_guard_m=null"]).landing_guard_m is None
 

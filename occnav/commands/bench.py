@@ -17,7 +17,7 @@ def register(subparsers) -> None:
                    help="checkpoint of a module, e.g. occrwkv=path.pt (repeatable)")
     p.add_argument("--set", action="append", default=[], metavar="trial.FIELD=VALUE", dest="overrides",
                    help="change one trial setting of the experiment (YAML value; repeatable), e.g. "
-                        "trial.prediction_risk_j=400 or trial.map.carve_stride=1; it enters the task keys")
+                        "trial.prediction_risk_j_per_m=300 or trial.map.carve_stride=1; it enters the task keys")
     p.add_argument("--out", default="results/table3")
     p.add_argument("--workers", type=int, default=None, help="processes (default: CPU count; 0: in this process)")
     p.add_argument("--backend", choices=("pool", "ray"), default="pool")
