@@ -32,6 +32,8 @@ def no_simulation(monkeypatch):
     (["--seed", "-1"], "--seed: must be >= 0"),
     (["--perception", "oracle", "--checkpoint", "x.pt"], "perception 'oracle' has no checkpoint"),
     (["--perception", "none", "--checkpoint", "x.pt"], "perception 'none' has no checkpoint"),
+    (["--set", "trial.prediction_risk_min_confidence=2"], "--set: trial.prediction_risk_min_confidence: must be in (0, 1)"),
+    (["--set", "trial.nope=1"], "--set: trial.nope: unknown field"),
 ])
 def test_trial_bad_numbers_and_checkpoints_fail_up_front(world, tmp_path, capsys, no_simulation, extra, words):
     rc = main(["trial", "--world", world, "--out", str(tmp_path / "t"), *extra])

@@ -17,6 +17,8 @@ def register(subparsers) -> None:
                    help="where a network module runs: cpu (default), cuda[:N], or auto (GPU if present); "
                         "the row records it as perception_device")
     p.add_argument("--config", default=None, help="trial config YAML (TrialConfig fields, or a 'trial:' mapping)")
+    p.add_argument("--set", action="append", default=[], metavar="trial.FIELD=VALUE", dest="overrides",
+                   help="change one setting of the config (YAML value; repeatable), as occnav bench --set")
     p.add_argument("--animate", action="store_true",
                    help="also write replay.gif: the top view over time (observed and predicted voxels, the "
                         "current plan, driven and flown segments)")
@@ -28,7 +30,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from occnav.bench import check_checkpoint, check_device, check_out_dir, check_seed
+    from occnav.bench import check_checkpoint, check_device, check_out_dir, check_seed, override_trial
     from occnav.trial import TrialConfig, simulate, write_trial_outputs
 
     # before the simulation: a result that cannot be written would be lost at the last step
@@ -37,6 +39,8 @@ def run(args) -> int:
     check_checkpoint(args.perception, args.checkpoint)
     check_out_dir(args.out)
     config = TrialConfig.from_yaml(args.config) if args.config else TrialConfig()
+    if args.overrides:
+        config = override_trial(config, args.overrides)
     if args.animate and not args.animate_every > 0:
         from occnav.errors import ConfigError
 
