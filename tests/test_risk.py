@@ -95,7 +95,7 @@ TINY = TrialConfig(lidar_h_res=120, lidar_rate_hz=5.0, time_limit_s=40.0, planne
 
 
 class LikelyBand(PerceptionModule):
-    """p(obstacle) 0.55 for a 3.2 m wide band across the direct route at world x = 0.5: above a
+    """p(obstacle) 0.55 for a band across the direct route at world x = 0.5, 1 m high: above a
     floor of 0.4, below the module's gate of 0.7. Nothing is ever there."""
 
     name = "likely-band"
@@ -104,10 +104,13 @@ class LikelyBand(PerceptionModule):
     confidence_threshold = 0.7
     with_probs = True
 
+    def __init__(self, half_width_m: float = 1.6):
+        self.half_width_m = half_width_m
+
     def complete(self, scan, local_occupancy, points_grid, pose):
         idx = np.indices(self.grid.dims).reshape(3, -1).T
         world = transform_points(pose_matrix(*pose), self.grid.origin + (idx + 0.5) * self.grid.voxel_m)
-        band = (np.abs(world[:, 0] - 0.5) < 0.2) & (np.abs(world[:, 1]) < 1.6) & (world[:, 2] < 1.0)
+        band = (np.abs(world[:, 0] - 0.5) < 0.2) & (np.abs(world[:, 1]) < self.half_width_m) & (world[:, 2] < 1.0)
         probs = np.zeros((20,) + self.grid.dims, np.float32)
         probs[0].reshape(-1)[:] = 1.0
         probs[0].reshape(-1)[band] = 0.45
@@ -115,17 +118,32 @@ class LikelyBand(PerceptionModule):
         return Completion(labels=np.zeros(self.grid.dims, np.uint8), probs=probs)
 
 
-def test_a_priced_likely_wall_is_driven_round_and_an_unpriced_one_changes_nothing(tmp_path):
+def _run(tmp_path, world, weight, half_width_m=1.6):
     path = tmp_path / "band.yaml"
-    path.write_text(WORLD)
-    keys = ("status", "movement_time_s", "energy_j", "replans", "path_length_m")
-    off = run_trial(str(path), LikelyBand(), 0, TINY)
-    assert {k: off[k] for k in keys} == {k: v for k, v in run_trial(str(path), "none", 0, TINY).items() if k in keys}
-    assert off["cautious_plans"] == 0 and off["prediction_risk_min_confidence"] is None
-    assert max(abs(y) for _, _, y, _, _ in off["trajectory"]) < 0.5        # straight through
+    path.write_text(world)
+    cfg = TINY if weight is None else TrialConfig(**{**TINY.__dict__, "prediction_risk_min_confidence": 0.4,
+                                                     "prediction_risk_j_per_m": weight})
+    return run_trial(str(path), LikelyBand(half_width_m), 0, cfg), run_trial(str(path), "none", 0, TINY)
 
-    priced = TrialConfig(**{**TINY.__dict__, "prediction_risk_min_confidence": 0.4, "prediction_risk_j_per_m": 1000.0})
-    row = run_trial(str(path), LikelyBand(), 0, priced)
-    assert row["status"] == "success" and row["cautious_plans"] >= 1
-    assert max(abs(y) for _, _, y, _, _ in row["trajectory"]) > 1.6        # round the band's end
-    assert row["prediction_risk_min_confidence"] == 0.4 and row["fallback_plans"] == 0
+
+KEYS = ("status", "movement_time_s", "energy_j", "replans", "path_length_m", "takeoffs")
+
+
+def test_the_price_never_chooses_between_two_drives(tmp_path):
+    off, none = _run(tmp_path, WORLD, None)
+    assert {k: off[k] for k in KEYS} == {k: none[k] for k in KEYS}      # off: as without the module
+    assert off["cautious_plans"] == 0 and off["prediction_risk_min_confidence"] is None
+    # the band can be driven round: however high its price, the robot drives through it as before
+    row, _ = _run(tmp_path, WORLD, 5000.0)
+    assert {k: row[k] for k in KEYS} == {k: none[k] for k in KEYS}
+    assert row["cautious_plans"] == 0 and row["prediction_risk_min_confidence"] == 0.4
+
+
+def test_a_likely_wall_across_the_world_is_hopped_when_its_price_beats_the_hop(tmp_path):
+    narrow = WORLD.replace("bounds: [-4, -5, 4, 5]", "bounds: [-4, -3, 4, 3]")   # no way round the band
+    cheap, none = _run(tmp_path, narrow, 10.0, 3.2)
+    assert cheap["takeoffs"] == 0 and cheap["cautious_plans"] == 0       # 10 J/m: driving through is cheaper
+    assert {k: cheap[k] for k in KEYS} == {k: none[k] for k in KEYS}
+    dear, _ = _run(tmp_path, narrow, 5000.0, 3.2)
+    assert dear["status"] == "success" and dear["takeoffs"] >= 1 and dear["cautious_plans"] >= 1
+    assert dear["fallback_plans"] == 0

@@ -16,11 +16,16 @@
   do not invalidate it each cycle; the completed map is tried again every `fallback_retry_s`.
   Only when the observed map has no path either does a planning failure count.
 - Likely obstacles (`TrialConfig.prediction_risk_min_confidence`): voxels a network found likely
-  but below its gate price the driving past them (`planners.risk`), in the plans' ranking and in
-  the keep-or-replace rule; each plan on the completed map is matched by one on the cautious map,
-  where those voxels block, and the cheaper of the two by energy + risk wins (a route around a
-  wall's likely extension is then always among the candidates). The tracked path is checked on
-  the completed map either way: the cautious map only adds obstacles.
+  but below its gate put a price on driving past them (`planners.risk`), and it decides one thing
+  only: whether to drive or to fly. A drive-only plan on the completed map is matched by one on the
+  cautious map, where those voxels block; if that one flies and costs less energy than the drive
+  plus its price, it is taken. The keep-or-replace rule adds the price to whichever of the tracked
+  and the new path drives only, when the other flies. Between two drives the price plays no part:
+  a wrong drive costs a few metres, and the likely layer is right a quarter of the time (rule 11:
+  priced route choices between drives lost 8-39 % of the time in corridors, urban and forests,
+  where the oracle gains little), while a drive along a wall the robot could have hopped pays the
+  whole detour and then hops anyway. The tracked path is checked on the completed map either way:
+  the cautious map only adds obstacles.
 """
 from __future__ import annotations
 
@@ -33,7 +38,8 @@ from occnav.robot import AIRBORNE
 from occnav.trial.sensing import EPS_S
 from occnav.trial.stall import StallWatch, recovery_costs
 from planners import (OCCUPIED, InflatedGrid, PlanRequest, PlanResult, blocked_mask, drive_risk_field, fence,
-                      first_invalid_segment, path_is_valid, plan, remaining_energy, remaining_risk)
+                      first_invalid_segment, path_is_valid, plan, remaining_energy, remaining_path, remaining_risk)
+from planners.grid import SNAP_M
 
 MAP_KINDS = ("completed", "observed", "cautious")
 
@@ -98,8 +104,7 @@ class Replanner:
                            planner=c.planner, seed=self.seed * 1000 + self.replans + self.plan_failures,
                            ceiling_m=c.flight_ceiling_m, goal_tolerance_m=c.goal_tolerance_m,
                            max_iterations=c.planner_iterations, landing_guard_m=c.landing_guard_m,
-                           landing_seeds=seeds, landing_observed=c.observed_landings,
-                           drive_risk_j_per_m=self.risk_field if with_predictions else None)
+                           landing_seeds=seeds, landing_observed=c.observed_landings)
 
     def _refresh(self, pm: _PlannerMap, position, mode: str) -> bool:
         return pm.refresh(self.request(position, mode, pm.kind), self.cfg.unknown_policy)
@@ -116,9 +121,10 @@ class Replanner:
         reach = r.radius_m + self.cfg.planning_margin_m + g.voxel_m   # the inflation's reach (planners.grid)
         self.risk_field = drive_risk_field(p, float(g.origin[2]), g.voxel_m, reach, r.height_m, self.risk_j_per_m)
 
-    def _risk_of_current(self, along: float) -> float:
+    def _risk_of(self, path: PlanResult, along: float = 0.0) -> float:
+        """The price of `path` after `along` s on today's likely layer."""
         g = self.map.grid
-        return remaining_risk(self.path, along, self.risk_field, g.origin, g.voxel_m)
+        return remaining_risk(path, along, self.risk_field, g.origin, g.voxel_m)
 
     def _basis(self) -> _PlannerMap:
         return self.observed if self.on_fallback else self.completed
@@ -168,11 +174,11 @@ class Replanner:
         from_cautious = False
         if try_completed:
             res, on_fallback = self._plan_on(self.completed, s, mode), False
-            if res.success and self.risk_field is not None:
+            if res.success and self.risk_field is not None and not _flies(res.waypoints):
                 if self.cautious.inflated is None:
                     self._refresh(self.cautious, s.position, mode)
                 alt = self._plan_on(self.cautious, s, mode)
-                if alt.success and alt.energy_j + alt.risk_j < res.energy_j + res.risk_j:
+                if alt.success and _flies(alt.waypoints) and alt.energy_j < res.energy_j + self._risk_of(res):
                     res, from_cautious = alt, True
         if (res is None or not res.success) and self.cfg.fallback_to_observed and self._predictions_block():
             self._refresh(self.observed, s.position, mode)
@@ -232,10 +238,14 @@ class Replanner:
         if self.on_fallback and not on_fallback:
             if not path_is_valid(self.path, self.completed.inflated, along):
                 return False
-        old = remaining_energy(self.path, along, self.costs)
-        if self.risk_field is not None and not on_fallback:   # both priced on today's likely layer
-            return res.energy_j + res.risk_j >= (1.0 - self.cfg.replan_improvement) * (old + self._risk_of_current(along))
-        return res.energy_j >= (1.0 - self.cfg.replan_improvement) * old
+        old, new = remaining_energy(self.path, along, self.costs), res.energy_j
+        if self.risk_field is not None and not on_fallback:   # drive against flight: the drive pays its price
+            old_flies, new_flies = _flies(remaining_path(self.path, along)), _flies(res.waypoints)
+            if new_flies and not old_flies:
+                old += self._risk_of(self.path, along)
+            elif old_flies and not new_flies:
+                new += self._risk_of(res)
+        return new >= (1.0 - self.cfg.replan_improvement) * old
 
     def _adopt(self, robot, res: PlanResult, t: float, on_fallback: bool) -> None:
         self.path, self.on_fallback = res, on_fallback
@@ -275,12 +285,18 @@ class Replanner:
         old = remaining_energy(self.path, along, self.costs) if self.path is not None else None
         if old is not None:
             old = round(old)
-        risk = (f" risk_old={self._risk_of_current(along):.0f} cautious={from_cautious}"
-                if self.risk_field is not None and self.path is not None else "")
+        risk = (f" risk_new={self._risk_of(res):.0f} risk_old={self._risk_of(self.path, along):.0f} "
+                f"cautious={from_cautious}" if self.risk_field is not None and self.path is not None else "")
         self.log(f"t={t:.2f} pos={np.round(s.position, 2).tolist()} yaw={s.yaw:.2f} mode={s.mode} "
                  f"E={s.total_energy_j:.0f} periodic={periodic} invalid={invalid} ok={res.success} "
-                 f"fallback={on_fallback} E_new={res.energy_j:.0f} risk_new={res.risk_j:.0f} E_old={old}{risk} wp={wp} "
+                 f"fallback={on_fallback} E_new={res.energy_j:.0f} E_old={old}{risk} wp={wp} "
                  f"modes={list(res.modes)[:4]} msg={res.message}")
+
+
+def _flies(waypoints) -> bool:
+    """Does a path (its [N, 3] waypoints, bottom of the body) leave the ground anywhere?"""
+    w = np.asarray(waypoints, dtype=np.float64)
+    return bool(len(w) and (w[:, 2] > SNAP_M).any())
 
 
 def _plan_with_escape(request, inflated, position, mode, escape_radius_m, speed_mps):
