@@ -87,11 +87,11 @@ class TrialConfig:
     # A price on likely obstacles (occnav/trial/replanning.py, planners/risk.py): a network's voxel
     # whose p(obstacle) reaches this floor but not the gate (in `prediction_persistence`
     # consecutive cycles, like the gate's; it then stays until the scans observe it) blocks nothing,
-    # but each metre driven within its reach (the body's inflation) costs p x
-    # `prediction_risk_j_per_m` more when plans are ranked and weighed against the tracked path; and
-    # the planner also tries the map on which those voxels block, so that a route around them is
-    # among the candidates. A wall's hidden extent is never precise enough for the gate, yet a route
-    # along it is often cut, and the longer it runs beside it the more surely.
+    # but each metre a route drives within its reach (the body's inflation) is priced at p x
+    # `prediction_risk_j_per_m`, and the price decides only between driving and flying: a plan that
+    # flies over what the likely voxels would block replaces a drive-only one when its energy is
+    # below the drive's energy plus that price. A wall's hidden extent is never precise enough for
+    # the gate, yet a route along it is often cut, and the longer it runs beside it the more surely.
     # None: off (the floor must lie below the module's gate; for modules without one it is off)
     prediction_risk_min_confidence: float | None = None
     prediction_risk_j_per_m: float = 0.0
