@@ -21,9 +21,9 @@
   cautious map, where those voxels block; if that one flies and costs less energy than the drive
   plus its price, it is taken. The keep-or-replace rule adds the price to whichever of the tracked
   and the new path drives only, when the other flies. Between two drives the price plays no part:
-  a wrong drive costs a few metres, and the likely layer is right a quarter of the time (rule 11:
-  priced route choices between drives lost 8-39 % of the time in corridors, urban and forests,
-  where the oracle gains little), while a drive along a wall the robot could have hopped pays the
+  a wrong drive costs a few metres, and the likely layer's voxels are obstacles less than a third
+  of the time (rule 11: route choices between drives, priced, cost 4-39 % more time in corridors,
+  urban and forests, where the oracle gains little), while a drive along a wall the robot could have hopped pays the
   whole detour and then hops anyway. The tracked path is checked on the completed map either way:
   the cautious map only adds obstacles.
 """
