@@ -17,9 +17,10 @@ map only through these rules, so that a wrong prediction can slow a trial but ne
 - the robot's own column and the goal's are never covered (`prediction_clear_radius_m`);
 - the planner falls back to the observed map when the completed one has no path
   (`occnav.trial.replanning`).
-- likely, not sure: with `TrialConfig.prediction_risk_min_confidence`, a voxel whose p(obstacle)
-  reaches that floor but not the gate enters the map's likely layer instead (`VoxelMap.likely`);
-  it blocks nothing, and the planner prices driving past it (`occnav.trial.replanning`).
+- likely, not sure (off by default): with `TrialConfig.prediction_risk_min_confidence`, a voxel
+  whose p(obstacle) reaches that floor but not the gate enters the map's likely layer instead
+  (`VoxelMap.likely`, after the same persistence, and until the scans observe it); it blocks
+  nothing, and the replanner prices driving past it (`occnav.trial.replanning`).
 In `latency_mode` a prediction takes effect its measured run time (sim s) after its input.
 """
 from __future__ import annotations

@@ -15,17 +15,17 @@
   the robot follows that path, validated against the observed map only, so that new predictions
   do not invalidate it each cycle; the completed map is tried again every `fallback_retry_s`.
   Only when the observed map has no path either does a planning failure count.
-- Likely obstacles (`TrialConfig.prediction_risk_min_confidence`): voxels a network found likely
-  but below its gate put a price on driving past them (`planners.risk`), and it decides one thing
-  only: whether to drive or to fly. A drive-only plan on the completed map is matched by one on the
-  cautious map, where those voxels block; if that one flies and costs less energy than the drive
-  plus its price, it is taken. The keep-or-replace rule adds the price to whichever of the tracked
-  and the new path drives only, when the other flies. Between two drives the price plays no part:
-  a wrong drive costs a few metres, and the likely layer's voxels are obstacles less than a third
-  of the time (rule 11: route choices between drives, priced, cost 4-39 % more time in corridors,
-  urban and forests, where the oracle gains little), while a drive along a wall the robot could have hopped pays the
-  whole detour and then hops anyway. The tracked path is checked on the completed map either way:
-  the cautious map only adds obstacles.
+- Likely obstacles (`TrialConfig.prediction_risk_min_confidence`, off by default: rules 11 and 12
+  did not ship it): voxels a network found likely but below its gate put a price on driving past
+  them (`planners.risk`), and it decides one thing only: whether to drive or to fly. A drive-only
+  plan on the completed map is matched by one on the cautious map, where those voxels block; if
+  that one flies and costs less energy than the drive plus its price, it is taken. The
+  keep-or-replace rule adds the price to whichever of the tracked and the new path drives only,
+  when the other flies. Between two drives the price plays no part: a wrong drive costs a few
+  metres, and the likely layer's voxels are obstacles less than a third of the time (rule 11: route
+  choices between drives, priced, cost 4-39 % more time in corridors, urban and forests, where the
+  oracle gains little). The tracked path is checked on the completed map either way: the cautious
+  map only adds obstacles.
 """
 from __future__ import annotations
 
