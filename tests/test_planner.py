@@ -200,3 +200,20 @@ def test_same_seed_same_path_within_and_across_processes_and_no_leaks():
     assert "leaked" not in proc.stderr
     first, second = json.loads(proc.stdout.strip().splitlines()[-1])
     assert np.array_equal(np.array(first), a.waypoints) and np.array_equal(np.array(second), a.waypoints)
+
+
+def test_a_price_on_driving_through_a_gap_makes_the_planner_hop_the_wall_instead():
+    from planners import path_risk
+
+    g = wall_x(empty(), 5.0, 1.0)
+    g[cells(5.0, 5.2), cells(6.4, 7.6), :] = 0          # the gap of the test above: driven through
+    free = plan(request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0)))
+    assert set(free.modes) == {"drive"} and free.risk_j == 0.0
+    field = np.zeros(g.shape[:2], np.float32)
+    field[cells(4.0, 6.2), cells(6.0, 8.0)] = 2000.0     # J per metre driven in and around the gap
+    zero = plan(request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), drive_risk_j_per_m=np.zeros_like(field)))
+    assert np.array_equal(zero.waypoints, free.waypoints)   # a zero price changes nothing
+    priced = plan(request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), drive_risk_j_per_m=field))
+    assert priced.success and any(m in AIR for m in priced.modes)
+    assert priced.risk_j == pytest.approx(path_risk(priced.waypoints, field, ORIGIN, V))
+    assert priced.energy_j + priced.risk_j < free.energy_j + path_risk(free.waypoints, field, ORIGIN, V)
