@@ -75,6 +75,7 @@ class Replanner:
         self.risk_j_per_m = cfg.prediction_risk_j_per_m if cfg.prediction_risk_min_confidence is not None else 0.0
         self.risk_field = None          # float [X, Y] J/m, or None while nothing is likely
         self.cautious_plans = 0         # adopted plans that came from the cautious map
+        self.cautious_block = None      # bool [X, Y, Z]: the likely voxels the cautious map blocks
         self.path: PlanResult | None = None   # the path the robot tracks (its clock: the controller's)
         self.on_fallback = False        # the path was planned on the observed map
         self.map_dirty = True
@@ -91,7 +92,7 @@ class Replanner:
         with_predictions = kind != "observed"
         grid, origin, voxel = self.map.planner_grid("keep", with_predictions=with_predictions)
         if kind == "cautious":
-            grid[self.map.likely_obstacles() > 0] = OCCUPIED
+            grid[self.cautious_block] = OCCUPIED
         if self.cfg.fence_world_bounds:
             fence(grid)
         c, r = self.cfg, self.robot_cfg
@@ -120,6 +121,43 @@ class Replanner:
         g, r = self.map.grid, self.robot_cfg
         reach = r.radius_m + self.cfg.planning_margin_m + g.voxel_m   # the inflation's reach (planners.grid)
         self.risk_field = drive_risk_field(p, float(g.origin[2]), g.voxel_m, reach, r.height_m, self.risk_j_per_m)
+
+    def _cautious_alternative(self, drive: PlanResult, s, mode: str) -> PlanResult | None:
+        """A plan on the completed map with the likely obstacles `drive` runs past blocked, each
+        whole (the 26-connected likely voxels that reach its route; None: it runs past none). Only
+        those: likely voxels elsewhere, behind the wall a hop would cross above all, stay free for
+        its landing (blocking them all made every hop fly on over them)."""
+        from scipy import ndimage
+
+        likely = self.map.likely_obstacles() > 0
+        near = self._route_columns(drive.waypoints)
+        labels, _ = ndimage.label(likely, structure=np.ones((3, 3, 3), bool))
+        hit = np.unique(labels[likely & near[:, :, None]])
+        hit = hit[hit > 0]
+        if not len(hit):
+            return None
+        block = np.isin(labels, hit)
+        self.cautious_block = block
+        self._refresh(self.cautious, s.position, mode)
+        return self._plan_on(self.cautious, s, mode)
+
+    def _route_columns(self, waypoints) -> np.ndarray:
+        """bool [X, Y]: the map columns within the inflation's reach of the driven parts of a path."""
+        g, r = self.map.grid, self.robot_cfg
+        X, Y, _ = self.map.dims
+        w = np.asarray(waypoints, dtype=np.float64)
+        on = w[:, 2] <= SNAP_M
+        marks = np.zeros((X, Y), dtype=bool)
+        for a, b in zip(w[:-1][on[:-1] & on[1:]], w[1:][on[:-1] & on[1:]]):
+            n = max(int(np.ceil(np.hypot(*(b[:2] - a[:2])) / (0.5 * g.voxel_m))), 1)
+            xy = a[:2] + (np.arange(n + 1) / n)[:, None] * (b[:2] - a[:2])
+            idx = np.floor((xy - g.origin[:2]) / g.voxel_m).astype(np.int64)
+            marks[np.clip(idx[:, 0], 0, X - 1), np.clip(idx[:, 1], 0, Y - 1)] = True
+        reach = r.radius_m + self.cfg.planning_margin_m + g.voxel_m
+        k = int(np.ceil(reach / g.voxel_m))
+        o = np.arange(-k, k + 1) * g.voxel_m
+        from scipy import ndimage
+        return ndimage.binary_dilation(marks, structure=np.hypot(o[:, None], o[None, :]) < reach - 1e-9)
 
     def _risk_of(self, path: PlanResult, along: float = 0.0) -> float:
         """The price of `path` after `along` s on today's likely layer."""
@@ -150,8 +188,6 @@ class Replanner:
             t0 = time.perf_counter()
             self._update_risk()
             fresh = self._refresh(self.completed, s.position, mode)
-            if self.risk_field is not None:
-                self._refresh(self.cautious, s.position, mode)
             if self.on_fallback:
                 fresh = self._refresh(self.observed, s.position, mode)
             self.map_dirty = False
@@ -175,10 +211,9 @@ class Replanner:
         if try_completed:
             res, on_fallback = self._plan_on(self.completed, s, mode), False
             if res.success and self.risk_field is not None and not _flies(res.waypoints):
-                if self.cautious.inflated is None:
-                    self._refresh(self.cautious, s.position, mode)
-                alt = self._plan_on(self.cautious, s, mode)
-                if alt.success and _flies(alt.waypoints) and alt.energy_j < res.energy_j + self._risk_of(res):
+                alt = self._cautious_alternative(res, s, mode)
+                if alt is not None and alt.success and _flies(alt.waypoints) \
+                        and alt.energy_j < res.energy_j + self._risk_of(res):
                     res, from_cautious = alt, True
         if (res is None or not res.success) and self.cfg.fallback_to_observed and self._predictions_block():
             self._refresh(self.observed, s.position, mode)
