@@ -18,7 +18,8 @@
 - Likely obstacles (`TrialConfig.prediction_risk_min_confidence`, off by default: rules 11 and 12
   did not ship it): voxels a network found likely but below its gate put a price on driving past
   them (`planners.risk`), and it decides one thing only: whether to drive or to fly. A drive-only
-  plan on the completed map is matched by one on the cautious map, where those voxels block; if
+  plan on the completed map is matched by one on the cautious map, where the likely obstacles that
+  drive runs past block (each 26-connected component whole; the rest stay free for a landing); if
   that one flies and costs less energy than the drive plus its price, it is taken. The
   keep-or-replace rule adds the price to whichever of the tracked and the new path drives only,
   when the other flies. Between two drives the price plays no part: a wrong drive costs a few
@@ -46,7 +47,8 @@ MAP_KINDS = ("completed", "observed", "cautious")
 
 class _PlannerMap:
     """One inflated planner map, rebuilt when its obstacles change: "completed" (observed +
-    fused predictions), "observed" (no predictions) or "cautious" (completed + likely voxels)."""
+    fused predictions), "observed" (no predictions) or "cautious" (completed + the likely obstacles a
+    drive plan runs past, `Replanner._cautious_alternative`)."""
 
     def __init__(self, kind: str):
         assert kind in MAP_KINDS, kind
