@@ -82,6 +82,7 @@ def main(argv=None) -> int:
 
     import occrwkv
     from occnav.mapping import GROUND_CLASSES
+    from occnav.report import print_and_save
     from occnav.perception import checkpoint_input_mode
     from occrwkv.data.dataset import SSCDataset
     from occrwkv.fusion import RINGS, obstacle_probability, ring_label, ring_of
@@ -108,10 +109,7 @@ def main(argv=None) -> int:
             f"whose 0.1-1.7 m band the input never saw; clear = no true obstacle voxel in the band; predicted "
             f"clear at q = p(obstacle) < q in every voxel of the band\n"
             + table(total, [ring_label(r) for r in range(len(RINGS))]))
-    print(text)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n")
+    print_and_save(text, args.out)
     return 0
 
 

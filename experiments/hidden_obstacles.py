@@ -51,6 +51,7 @@ def main(argv=None) -> int:
     from occrwkv.data.dataset import SSCDataset
     from occrwkv.fusion import RINGS, ring_of, ring_label
     from occnav.mapping import GROUND_CLASSES
+    from occnav.report import print_and_save
 
     if not (args.data / "splits.yaml").is_file():
         print(f"{args.data}: not a dataset (no splits.yaml); make one with `occnav dataset`", file=sys.stderr)
@@ -105,10 +106,7 @@ def main(argv=None) -> int:
             share = row / row.sum() if row.sum() else row
             lines.append(f"{fam:14s} {n:6d} {name:>5s} {int(row.sum()):9d} " + " ".join(f"{s:6.1%}" for s in share))
     text = "\n".join(lines)
-    print(text)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n")
+    print_and_save(text, args.out)
     return 0
 
 

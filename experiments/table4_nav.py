@@ -85,11 +85,10 @@ def main() -> int:
         print(f"table4_nav: {args.bench}: no trials.jsonl (run `occnav bench experiments/table4_nav.yaml "
               f"--out {args.bench}` first)", file=sys.stderr)
         return 2
+    from occnav.report import print_and_save
+
     text = build_table(args.runs, args.bench)
-    print(text)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text)
+    print_and_save(text, args.out)
     return 0
 
 

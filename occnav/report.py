@@ -68,6 +68,16 @@ TEXT_FIELDS = ("key", "world", "perception", "status", "error_kind")
 REQUIRED_FIELDS = ("key", "world", "perception", "seed", "success")
 
 
+def print_and_save(text: str, path: str | Path | None) -> None:
+    """Print a script's table and, with a path, write it there too (folders made): the one way the
+    analysis scripts under experiments/ leave their figures for the README to quote."""
+    print(text)
+    if path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text if text.endswith("\n") else text + "\n")
+
+
 def _warn(message: str) -> None:
     print(f"occnav: warning: {message}", file=sys.stderr)
 
