@@ -1,8 +1,9 @@
 """Energy-aware hybrid aerial-ground planner on OMPL (numpy + scipy + ompl only).
 
 `plan(PlanRequest) -> PlanResult`; `path_is_valid(result, request_or_grid, from_time_s)`,
-`remaining_path` / `remaining_energy` / `remaining_risk` (the rest of a path being tracked) and the grid surgery a
-caller needs (`fence`, `blocked_mask`). See `planners.core` (pipeline), `planners.grid` (inflated
+`remaining_path` / `remaining_energy` / `remaining_risk` (the rest of a path being tracked), the
+price of likely obstacles (`drive_risk_field`, `path_risk`) and the grid surgery a caller needs
+(`fence`, `blocked_mask`). See `planners.core` (pipeline), `planners.grid` (inflated
 occupancy), `planners.search` (OMPL set-up), `planners.energy` (cost model) and
 `planners.postprocess` (shortcutting, smoothing, timing).
 """

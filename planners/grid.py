@@ -38,13 +38,20 @@ SNAP_M = 0.02  # heights up to this above the ground count as on the ground
 MAX_DISK_OFFSETS = 400  # above this many disk offsets the distance transform is faster
 
 
+def reach_disk(voxel_m: float, reach_m: float) -> np.ndarray:
+    """bool [2k+1, 2k+1]: the cell offsets whose centre lies closer than `reach_m` to the middle
+    cell's: the footprint of the inflation (and of anything priced or blocked with its reach)."""
+    k = int(np.ceil(reach_m / voxel_m))
+    o = np.arange(-k, k + 1) * voxel_m
+    return np.hypot(o[:, None], o[None, :]) < reach_m - 1e-9
+
+
 def _inflate_layers(blocked: np.ndarray, voxel_m: float, reach_m: float) -> np.ndarray:
     """Per z layer: voxels with a blocked voxel's centre closer than `reach_m` (centre to centre)."""
     if not blocked.any():
         return np.zeros_like(blocked)
     k = int(np.ceil(reach_m / voxel_m))
-    o = np.arange(-k, k + 1) * voxel_m
-    disk = np.argwhere(np.hypot(o[:, None], o[None, :]) < reach_m - 1e-9)
+    disk = np.argwhere(reach_disk(voxel_m, reach_m))
     if len(disk) > MAX_DISK_OFFSETS:
         # Huge z spacing makes the 3D transform a per-layer 2D one; layers without any
         # blocked voxel get distances far beyond the threshold.

@@ -15,6 +15,8 @@ import math
 import numpy as np
 from scipy import ndimage
 
+from planners.grid import reach_disk
+
 
 def drive_risk_field(p: np.ndarray, origin_z: float, voxel_m: float, reach_m: float, height_m: float,
                      weight_j_per_m: float, ground_z: float = 0.0) -> np.ndarray:
@@ -28,11 +30,8 @@ def drive_risk_field(p: np.ndarray, origin_z: float, voxel_m: float, reach_m: fl
     if k1 < k0 or not p[:, :, k0:k1 + 1].any():
         return np.zeros((X, Y), dtype=np.float32)
     col = p[:, :, k0:k1 + 1].max(axis=2)
-    k = int(math.ceil(reach_m / voxel_m))
-    o = np.arange(-k, k + 1) * voxel_m
-    disk = np.hypot(o[:, None], o[None, :]) < reach_m - 1e-9
     # a grey dilation by the disk: the same neighbourhood as the binary inflation of obstacles
-    out = ndimage.maximum_filter(col, footprint=disk, mode="constant", cval=0.0)
+    out = ndimage.maximum_filter(col, footprint=reach_disk(voxel_m, reach_m), mode="constant", cval=0.0)
     return (out * np.float32(weight_j_per_m)).astype(np.float32)
 
 

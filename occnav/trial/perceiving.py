@@ -39,14 +39,26 @@ def confidence_threshold(module, cfg) -> float:
     return float(getattr(module, "confidence_threshold", None) or 0.0)
 
 
-def gate(completion, threshold: float, free_classes=()) -> np.ndarray:
+def obstacle_p(completion, free_classes=()) -> np.ndarray | None:
+    """float [X, Y, Z] p(obstacle) of a completion (`occrwkv.fusion.obstacle_probability`); None
+    without probabilities."""
+    if completion.probs is None:
+        return None
+    from occrwkv.fusion import obstacle_probability  # imports torch: only for a gated module
+    return obstacle_probability(np.asarray(completion.probs), free_classes)
+
+
+def gate(completion, threshold: float, free_classes=(), p_obstacle=None) -> np.ndarray:
     """uint8 labels: the voxels whose p(obstacle) reaches `threshold`, each with its most likely
-    obstacle class; all others empty. No probabilities or no threshold: the labels as they are."""
+    obstacle class; all others empty. No probabilities or no threshold: the labels as they are.
+    `p_obstacle`: `obstacle_p(completion, free_classes)` when the caller has it already."""
     if threshold <= 0 or completion.probs is None:
         return completion.labels
-    from occrwkv.fusion import obstacle_classes, obstacle_probability  # imports torch: only when gating
+    from occrwkv.fusion import obstacle_classes
     probs = np.asarray(completion.probs)
-    keep = np.nonzero(obstacle_probability(probs, free_classes) >= threshold)
+    if p_obstacle is None:
+        p_obstacle = obstacle_p(completion, free_classes)
+    keep = np.nonzero(p_obstacle >= threshold)
     out = np.zeros(probs.shape[1:], dtype=np.uint8)
     if len(keep[0]):
         ids = obstacle_classes(probs.shape[0], free_classes)
@@ -54,13 +66,12 @@ def gate(completion, threshold: float, free_classes=()) -> np.ndarray:
     return out
 
 
-def likely(completion, floor: float, threshold: float, free_classes=()) -> np.ndarray | None:
+def likely(completion, floor: float, threshold: float, free_classes=(), p_obstacle=None) -> np.ndarray | None:
     """float32 [X, Y, Z]: p(obstacle) where it reaches `floor` but not `threshold` (0 elsewhere);
-    None without probabilities."""
-    if completion.probs is None:
+    None without probabilities. `p_obstacle` as for `gate`."""
+    p = obstacle_p(completion, free_classes) if p_obstacle is None else p_obstacle
+    if p is None:
         return None
-    from occrwkv.fusion import obstacle_probability  # imports torch: only when pricing
-    p = obstacle_probability(np.asarray(completion.probs), free_classes)
     return np.where((p >= floor) & (p < threshold), p, 0.0).astype(np.float32)
 
 
@@ -97,8 +108,10 @@ class Perceiving:
             completion = self.module.complete(scan, occupancy, points, pose)
             self.latencies_s.append(time.perf_counter() - t0)
             free = self.cfg.map.predicted_exclude_classes
-            labels = gate(completion, self.threshold, free)
-            soft = None if self.likely_floor is None else likely(completion, self.likely_floor, self.threshold, free)
+            # the gate and the likely layer read the same p(obstacle): computed once
+            p = obstacle_p(completion, free) if self.likely_floor is not None else None
+            labels = gate(completion, self.threshold, free, p)
+            soft = None if self.likely_floor is None else likely(completion, self.likely_floor, self.threshold, free, p)
             sensing.wall_s["perception"] += time.perf_counter() - t0
             if self.cfg.latency_mode:
                 self.pending = (t + self.latencies_s[-1], labels, pose, soft)

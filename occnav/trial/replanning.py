@@ -34,13 +34,14 @@ import math
 import time
 
 import numpy as np
+from scipy import ndimage
 
 from occnav.robot import AIRBORNE
 from occnav.trial.sensing import EPS_S
 from occnav.trial.stall import StallWatch, recovery_costs
 from planners import (OCCUPIED, InflatedGrid, PlanRequest, PlanResult, blocked_mask, drive_risk_field, fence,
                       first_invalid_segment, path_is_valid, plan, remaining_energy, remaining_path, remaining_risk)
-from planners.grid import SNAP_M
+from planners.grid import SNAP_M, reach_disk
 
 MAP_KINDS = ("completed", "observed", "cautious")
 
@@ -120,17 +121,19 @@ class Replanner:
         if not p.any():
             self.risk_field = None
             return
-        g, r = self.map.grid, self.robot_cfg
-        reach = r.radius_m + self.cfg.planning_margin_m + g.voxel_m   # the inflation's reach (planners.grid)
-        self.risk_field = drive_risk_field(p, float(g.origin[2]), g.voxel_m, reach, r.height_m, self.risk_j_per_m)
+        g = self.map.grid
+        self.risk_field = drive_risk_field(p, float(g.origin[2]), g.voxel_m, self._reach_m(), self.robot_cfg.height_m,
+                                           self.risk_j_per_m)
+
+    def _reach_m(self) -> float:
+        """The inflation's reach (`planners.grid`): body radius + planning margin + one voxel."""
+        return self.robot_cfg.radius_m + self.cfg.planning_margin_m + self.map.grid.voxel_m
 
     def _cautious_alternative(self, drive: PlanResult, s, mode: str) -> PlanResult | None:
         """A plan on the completed map with the likely obstacles `drive` runs past blocked, each
         whole (the 26-connected likely voxels that reach its route; None: it runs past none). Only
         those: likely voxels elsewhere, behind the wall a hop would cross above all, stay free for
         its landing (blocking them all made every hop fly on over them)."""
-        from scipy import ndimage
-
         likely = self.map.likely_obstacles() > 0
         near = self._route_columns(drive.waypoints)
         labels, _ = ndimage.label(likely, structure=np.ones((3, 3, 3), bool))
@@ -145,7 +148,7 @@ class Replanner:
 
     def _route_columns(self, waypoints) -> np.ndarray:
         """bool [X, Y]: the map columns within the inflation's reach of the driven parts of a path."""
-        g, r = self.map.grid, self.robot_cfg
+        g = self.map.grid
         X, Y, _ = self.map.dims
         w = np.asarray(waypoints, dtype=np.float64)
         on = w[:, 2] <= SNAP_M
@@ -155,11 +158,7 @@ class Replanner:
             xy = a[:2] + (np.arange(n + 1) / n)[:, None] * (b[:2] - a[:2])
             idx = np.floor((xy - g.origin[:2]) / g.voxel_m).astype(np.int64)
             marks[np.clip(idx[:, 0], 0, X - 1), np.clip(idx[:, 1], 0, Y - 1)] = True
-        reach = r.radius_m + self.cfg.planning_margin_m + g.voxel_m
-        k = int(np.ceil(reach / g.voxel_m))
-        o = np.arange(-k, k + 1) * g.voxel_m
-        from scipy import ndimage
-        return ndimage.binary_dilation(marks, structure=np.hypot(o[:, None], o[None, :]) < reach - 1e-9)
+        return ndimage.binary_dilation(marks, structure=reach_disk(g.voxel_m, self._reach_m()))
 
     def _risk_of(self, path: PlanResult, along: float = 0.0) -> float:
         """The price of `path` after `along` s on today's likely layer."""
