@@ -139,6 +139,10 @@ class VoxelMap:
         # a price on driving there (`TrialConfig.prediction_risk_j_per_m`), never an obstacle
         self.likely = np.zeros(self.dims, dtype=np.float32)
         self.likely_streak = np.zeros(self.dims, dtype=np.uint8)
+        # voxels a network is confident hold no obstacle: a landing may count them as seen free
+        # (`TrialConfig.landing_clear_max_p`), nothing else reads them
+        self.clear = np.zeros(self.dims, dtype=bool)
+        self.clear_streak = np.zeros(self.dims, dtype=np.uint8)
         self._box_lo = self.grid.origin
         self._box_hi = self.grid.origin + np.array(self.dims) * c.voxel_m
         self.n_scans = 0
@@ -308,6 +312,36 @@ class VoxelMap:
         enter = marked & (self.likely_streak >= persistence)
         self.likely[enter] = np.maximum(self.likely[enter], now[enter])
         return int((self.likely > 0).sum())
+
+    def insert_clear(self, clear: np.ndarray, grid: GridSpec = NAV_GRID, pose=(0.0, 0.0, 0.0, 0.0),
+                     persistence: int = 1) -> int:
+        """Add a local bool grid [X,Y,Z] of voxels a network called clear (p(obstacle) below
+        `TrialConfig.landing_clear_max_p`) to the clear layer, the ground layer included (a
+        landing stands on it). A map voxel is marked only if every local voxel falling in it was
+        called clear; it enters after `persistence` consecutive insertions marked it and leaves
+        as soon as one covering it does not, as the predicted layer does (a word about free space
+        that the next cycle withdraws is not kept). Returns the number of clear map voxels."""
+        clear = np.asarray(clear, dtype=bool)
+        idx = np.argwhere(np.ones(clear.shape, dtype=bool))
+        world = transform_points(pose_matrix(*pose), grid.origin + (idx + 0.5) * grid.voxel_m)
+        cells, inside = self.grid.index(world)
+        flat = np.ravel_multi_index(tuple(cells[inside].T), self.dims)
+        said = clear.reshape(-1)[inside]
+        yes = np.zeros(self.dims, dtype=bool)
+        no = np.zeros(self.dims, dtype=bool)
+        yes.reshape(-1)[flat[said]] = True
+        no.reshape(-1)[flat[~said]] = True
+        now = yes & ~no
+        covered = self._covered(grid, pose, now)
+        self.clear_streak[covered & ~now] = 0
+        self.clear_streak[now] = np.minimum(self.clear_streak[now].astype(np.int16) + 1, 255)
+        self.clear[covered] = self.clear_streak[covered] >= persistence
+        return int(self.clear.sum())
+
+    def clear_unknown(self) -> np.ndarray:
+        """bool [X,Y,Z]: the clear layer where the map knows nothing (no observation, no
+        predicted obstacle): the only voxels its word can change."""
+        return self.clear & ~self.observed & ~self.occupied & ~self.predicted
 
     def likely_obstacles(self) -> np.ndarray:
         """float [X,Y,Z]: the likely layer where no obstacle is predicted and, as for predictions

@@ -111,6 +111,10 @@ class PlanRequest:
     # decide. A LiDAR cannot see under itself (its lowest beam, its minimum range), so a box met
     # only by the blind cone leaves no occupied voxel for the guard to grow from
     landing_observed: bool = False
+    # bool [X, Y, Z] (None: none): unknown voxels that `landing_observed` counts as seen free: a
+    # caller's word that they are clear (a network's confident free space, `TrialConfig.landing_clear_max_p`).
+    # Only the observed-landing map reads it; the search, the guard and validity do not
+    landing_clear: np.ndarray | None = None
     # float [X, Y] (None: none): an extra cost per metre driven through each column, in J
     # (`planners.risk.drive_risk_field`: a price on likely but unconfirmed obstacles). It ranks
     # hybridconnect's candidates and the flight repairs (energy + risk) and is reported in
@@ -126,6 +130,12 @@ class PlanRequest:
             raise PlannerError(f"must be > 0 or None (off), got {self.landing_guard_m!r}", "landing_guard_m")
         if self.landing_observed and self.landing_guard_m is None:
             raise PlannerError("needs landing_guard_m (the map an unobserved landing falls back to)", "landing_observed")
+        c = self.landing_clear
+        if c is not None and (np.shape(c) != np.shape(self.grid) or np.asarray(c).dtype != bool):
+            raise PlannerError(f"must be a bool array matching the grid {np.shape(self.grid)}, got "
+                               f"{np.asarray(c).dtype} {np.shape(c)}", "landing_clear")
+        if c is not None and not self.landing_observed:
+            raise PlannerError("needs landing_observed (the only map that reads it)", "landing_clear")
         r = self.drive_risk_j_per_m
         if r is not None and (np.shape(r) != np.shape(self.grid)[:2] or not np.all(np.asarray(r) >= 0)):
             raise PlannerError(f"must be a non-negative [X, Y] array matching the grid {np.shape(self.grid)[:2]}, "

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from planners.api import OCCUPIED, UNKNOWN, blocked_mask, check_unknown_policy
+from planners.api import FREE, OCCUPIED, UNKNOWN, blocked_mask, check_unknown_policy
 
 SNAP_M = 0.02  # heights up to this above the ground count as on the ground
 
@@ -155,8 +155,11 @@ class InflatedGrid:
     @classmethod
     def for_observed_landings(cls, req) -> "InflatedGrid":
         """The map that prefers descents through observed space (`PlanRequest.landing_observed`):
-        every unknown voxel blocks."""
-        return cls.build(req.grid, req.origin, req.voxel_m, req.robot_radius_m, req.robot_height_m,
+        every unknown voxel blocks, except those `PlanRequest.landing_clear` vouches for."""
+        grid = req.grid
+        if req.landing_clear is not None:
+            grid = np.where((np.asarray(grid) == UNKNOWN) & req.landing_clear, np.int8(FREE), grid)
+        return cls.build(grid, req.origin, req.voxel_m, req.robot_radius_m, req.robot_height_m,
                          "pessimistic", req.ground_z, req.ceiling_m)
 
     @property

@@ -95,6 +95,13 @@ class TrialConfig:
     # None: off (the floor must lie below the module's gate; for modules without one it is off)
     prediction_risk_min_confidence: float | None = None
     prediction_risk_j_per_m: float = 0.0
+    # Landings on a network's word (off: None): with `observed_landings`, a voxel the scans never
+    # saw whose p(obstacle) stays below this in `prediction_persistence` consecutive cycles counts
+    # as seen free for the descent a landing prefers (`planners.PlanRequest.landing_clear`). The
+    # observed-landing rule moves a landing off the columns no ray went down, often metres on
+    # past the wall just hopped; a network that is sure a column is clear is right there 95-99.5 %
+    # of the time on validation frames at 0.1 (docs/results/clear_ground.txt). Gated modules only
+    landing_clear_max_p: float | None = None
     # when the completed map has no path, plan on the observed map (and count it in the row)
     # instead of failing: a hallucinated wall may slow a trial, never end it
     fallback_to_observed: bool = True
@@ -146,6 +153,12 @@ class TrialConfig:
         if r is not None and not self.prediction_risk_j_per_m > 0:
             raise ConfigError(None, "trial.prediction_risk_j_per_m",
                               f"must be > 0 with prediction_risk_min_confidence set, got {self.prediction_risk_j_per_m!r}")
+        m = self.landing_clear_max_p
+        if m is not None and not 0.0 < m < 1.0:
+            raise ConfigError(None, "trial.landing_clear_max_p", f"must be in (0, 1) or null (off), got {m!r}")
+        if m is not None and not self.observed_landings:
+            raise ConfigError(None, "trial.landing_clear_max_p",
+                              "needs the observed-landing rule (landing_guard_m set and landing_observed true)")
         if not self.prediction_risk_j_per_m >= 0:
             raise ConfigError(None, "trial.prediction_risk_j_per_m", f"must be >= 0, got {self.prediction_risk_j_per_m!r}")
         if not 1 <= self.prediction_persistence <= 255:

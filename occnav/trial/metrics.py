@@ -106,6 +106,8 @@ def trial_row(*, world, spec, module_name, seed, cfg, status, error, state, traj
         "prediction_risk_min_confidence": perceiving.likely_floor,
         "prediction_risk_j_per_m": replanner.risk_j_per_m if perceiving.likely_floor is not None else 0.0,
         "cautious_plans": replanner.cautious_plans,
+        # landings on the network's word (None: off, or a module without probabilities)
+        "landing_clear_max_p": perceiving.clear_max_p,
         "collisions": int(len(s.collision_ids)) if s.collided else 0,
         "min_clearance_m": _finite_or_none(clearance.min_clearance(traj[:, 1:4])),
         "goal_distance_m": float(np.linalg.norm(s.position - goal)),

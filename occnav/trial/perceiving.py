@@ -21,6 +21,10 @@ map only through these rules, so that a wrong prediction can slow a trial but ne
   whose p(obstacle) reaches that floor but not the gate enters the map's likely layer instead
   (`VoxelMap.likely`, after the same persistence, and until the scans observe it); it blocks
   nothing, and the replanner prices driving past it (`occnav.trial.replanning`).
+- clear, for landings (off by default): with `TrialConfig.landing_clear_max_p`, voxels whose
+  p(obstacle) stays below it enter the map's clear layer (`VoxelMap.clear`, after the same
+  persistence, replaced by each cycle's window); where the scans saw nothing, a landing's
+  preferred descent counts them as seen free. Nothing else reads them.
 In `latency_mode` a prediction takes effect its measured run time (sim s) after its input.
 """
 from __future__ import annotations
@@ -88,13 +92,15 @@ class Perceiving:
         # the likely layer needs a gate above its floor: an ungated module's voxels are all obstacles
         self.likely_floor = floor if floor is not None and floor < self.threshold else None
         gating = self.threshold > 0 and hasattr(module, "with_probs")
+        # the clear layer, like the likely one, needs a gated module's probabilities
+        self.clear_max_p = cfg.landing_clear_max_p if gating else None
         if gating:
             module.with_probs = True   # the gate needs the softmax the map alone would skip
         if hasattr(module, "with_labels"):  # set each trial: a worker reuses its modules
             module.with_labels = not gating  # the gate rebuilds labels from the probabilities
         self.next_s = 0.0
         self.latencies_s: list[float] = []
-        self.pending = None        # latency mode: (apply_at_s, labels, grid pose, likely p or None)
+        self.pending = None        # latency mode: (apply_at_s, labels, grid pose, likely p or None, clear or None)
         self.fuse_wall_s = 0.0
 
     def tick(self, t: float, robot, sensing) -> bool:
@@ -109,14 +115,16 @@ class Perceiving:
             self.latencies_s.append(time.perf_counter() - t0)
             free = self.cfg.map.predicted_exclude_classes
             # the gate and the likely layer read the same p(obstacle): computed once
-            p = obstacle_p(completion, free) if self.likely_floor is not None else None
+            needs_p = self.likely_floor is not None or self.clear_max_p is not None
+            p = obstacle_p(completion, free) if needs_p else None
             labels = gate(completion, self.threshold, free, p)
             soft = None if self.likely_floor is None else likely(completion, self.likely_floor, self.threshold, free, p)
+            clear = None if self.clear_max_p is None or p is None else p < self.clear_max_p
             sensing.wall_s["perception"] += time.perf_counter() - t0
             if self.cfg.latency_mode:
-                self.pending = (t + self.latencies_s[-1], labels, pose, soft)
+                self.pending = (t + self.latencies_s[-1], labels, pose, soft, clear)
             else:
-                self._fuse(sensing.map, labels, pose, soft, position)
+                self._fuse(sensing.map, labels, pose, soft, clear, position)
                 changed = True
             self.next_s += self.cfg.perception_period_s
         if self.pending is not None and t >= self.pending[0] - EPS_S:
@@ -124,11 +132,13 @@ class Perceiving:
             self.pending, changed = None, True
         return changed
 
-    def _fuse(self, vmap, labels, pose, soft=None, position=None) -> None:
+    def _fuse(self, vmap, labels, pose, soft=None, clear=None, position=None) -> None:
         t0 = time.perf_counter()
         vmap.insert_prediction(labels, self.module.grid, pose, self.persistence)
         if soft is not None:
             vmap.insert_likely(soft, self.module.grid, pose, self.persistence)
+        if clear is not None:
+            vmap.insert_clear(clear, self.module.grid, pose, self.persistence)
         vmap.clear_predicted_near(position, self.cfg.prediction_clear_radius_m)
         vmap.clear_predicted_near(self.goal, self.cfg.prediction_clear_radius_m)
         self.fuse_wall_s += time.perf_counter() - t0

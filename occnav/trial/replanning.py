@@ -101,6 +101,8 @@ class Replanner:
         c, r = self.cfg, self.robot_cfg
         # the landing guard grows from what the scans hit, not from a network's predictions
         seeds = self.map.occupied.copy() if c.landing_guard_m is not None and with_predictions else None
+        # a network's confident free space counts as seen for a landing's descent (off: None)
+        clear = self.map.clear_unknown() if c.observed_landings and with_predictions and self.map.clear.any() else None
         return PlanRequest(grid=grid, origin=origin, voxel_m=voxel, start=tuple(float(v) for v in position),
                            goal=self.goal, costs=self.costs, limits=self.limits,
                            robot_radius_m=r.radius_m + c.planning_margin_m, robot_height_m=r.height_m,
@@ -108,7 +110,7 @@ class Replanner:
                            planner=c.planner, seed=self.seed * 1000 + self.replans + self.plan_failures,
                            ceiling_m=c.flight_ceiling_m, goal_tolerance_m=c.goal_tolerance_m,
                            max_iterations=c.planner_iterations, landing_guard_m=c.landing_guard_m,
-                           landing_seeds=seeds, landing_observed=c.observed_landings)
+                           landing_seeds=seeds, landing_observed=c.observed_landings, landing_clear=clear)
 
     def _refresh(self, pm: _PlannerMap, position, mode: str) -> bool:
         return pm.refresh(self.request(position, mode, pm.kind), self.cfg.unknown_policy)
