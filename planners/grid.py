@@ -155,12 +155,19 @@ class InflatedGrid:
     @classmethod
     def for_observed_landings(cls, req) -> "InflatedGrid":
         """The map that prefers descents through observed space (`PlanRequest.landing_observed`):
-        every unknown voxel blocks, except those `PlanRequest.landing_clear` vouches for."""
-        grid = req.grid
-        if req.landing_clear is not None:
-            grid = np.where((np.asarray(grid) == UNKNOWN) & req.landing_clear, np.int8(FREE), grid)
-        return cls.build(grid, req.origin, req.voxel_m, req.robot_radius_m, req.robot_height_m,
-                         "pessimistic", req.ground_z, req.ceiling_m)
+        every unknown voxel blocks, except those `PlanRequest.landing_clear` vouches for, and the
+        guard's voxels block even then: a network's word beside an observed obstacle is the least
+        sure it gives (95 % right 1-2 voxels out), and the guard is there for corners no ray saw.
+        Without the word this map is stricter than the guarded one already."""
+        if req.landing_clear is None:
+            return cls.build(req.grid, req.origin, req.voxel_m, req.robot_radius_m, req.robot_height_m,
+                             "pessimistic", req.ground_z, req.ceiling_m)
+        grid = np.asarray(req.grid)
+        vouched = np.where((grid == UNKNOWN) & req.landing_clear, np.int8(FREE), grid)
+        blocked = blocked_mask(vouched, "pessimistic") | landing_blocked(
+            grid, req.voxel_m, req.landing_guard_m, req.unknown_policy, req.landing_seeds)
+        return cls.from_blocked(blocked, req.origin, req.voxel_m, req.robot_radius_m, req.robot_height_m,
+                                req.ground_z, req.ceiling_m)
 
     @property
     def shape(self) -> tuple[int, int, int]:

@@ -1,0 +1,118 @@
+"""Landings on a network's word: the map's clear layer and the observed-landing map that reads it."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from occnav.bench import config_hash, module_fingerprint
+from occnav.errors import ConfigError
+from occnav.grid import GridSpec
+from occnav.mapping import MapConfig, VoxelMap
+from occnav.trial import TrialConfig
+from planners import InflatedGrid, plan
+from planners.api import PlannerError
+from tests.test_landing_guard import _landings, _unseen_strip_behind_wall
+from tests.test_planner import cells, empty, request
+
+GRID = GridSpec(lims=((0.0, 6.4), (-3.2, 3.2), (-0.1, 3.1)), voxel_m=0.2)
+POSE = (0.0, 0.0, 0.0, 0.0)
+
+
+def _clear_strip(g: np.ndarray) -> np.ndarray:
+    """The unknown strip behind the wall (x 5.2 .. 7.2), all of it vouched clear."""
+    out = np.zeros(g.shape, bool)
+    out[cells(5.2, 7.2), :, cells(-0.1, 1.5, -0.1)] = True
+    return out
+
+
+def test_a_landing_the_network_vouches_for_stays_where_the_planner_put_it():
+    g = _unseen_strip_behind_wall()
+    kw = dict(landing_guard_m=0.4, landing_observed=True)
+    seen_only = plan(request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), **kw))
+    req = request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), landing_clear=_clear_strip(g), **kw)
+    vouched = plan(req)
+    assert seen_only.success and vouched.success, (seen_only.message, vouched.message)
+    (_, sb), = _landings(seen_only)
+    (va, vb), = _landings(vouched)
+    # without the word the landing flies on past the unseen strip; with it, it lands in the strip
+    # (clear of the wall's guard), a shorter flight and less energy
+    assert sb[0] > 7.2 + 0.3
+    assert vb[0] < 7.2 and InflatedGrid.for_observed_landings(req).segment_valid(va, vb)
+    assert InflatedGrid.for_landings(req).segment_valid(va, vb)
+    assert vouched.energy_j < seen_only.energy_j
+    assert InflatedGrid.from_request(req).path_valid(vouched.waypoints).all()
+    # a word about other voxels changes nothing
+    elsewhere = np.zeros(g.shape, bool)
+    elsewhere[cells(0.0, 1.0), :, :] = True
+    same = plan(request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), landing_clear=elsewhere, **kw))
+    assert np.array_equal(same.waypoints, seen_only.waypoints)
+
+
+def test_the_word_never_frees_an_obstacle_or_touches_the_search():
+    g = _unseen_strip_behind_wall()
+    everything = np.ones(g.shape, bool)
+    req = request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), landing_guard_m=0.4, landing_observed=True,
+                  landing_clear=everything)
+    seen = InflatedGrid.for_observed_landings(req)
+    plain = InflatedGrid.from_request(req)
+    wall = np.array([5.1, 5.0, 0.0])
+    assert not seen.is_valid(wall[None])[0] and not plain.is_valid(wall[None])[0]
+
+
+def test_a_bad_clear_mask_is_refused_naming_the_field():
+    g = empty()
+    with pytest.raises(PlannerError, match="landing_clear"):
+        request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), landing_guard_m=0.4, landing_observed=True,
+                landing_clear=np.ones(g.shape[:2], bool))
+    with pytest.raises(PlannerError, match="landing_clear"):
+        request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), landing_guard_m=0.4, landing_observed=True,
+                landing_clear=np.ones(g.shape, np.int8))
+    with pytest.raises(PlannerError, match="landing_clear"):   # only the observed-landing map reads it
+        request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), landing_guard_m=0.4, landing_clear=np.ones(g.shape, bool))
+
+
+def test_the_clear_layer_takes_persistence_and_withdraws_at_the_next_silence():
+    vm = VoxelMap((0.0, -3.2, 12.8, 3.2), MapConfig())
+    clear = np.zeros(GRID.dims, bool)
+    clear[10, 16, 0:4] = True                     # the ground layer too: a landing stands on it
+    vm.insert_clear(clear, GRID, POSE, persistence=2)
+    assert not vm.clear.any()                     # once is not enough with persistence 2
+    vm.insert_clear(clear, GRID, POSE, persistence=2)
+    got = np.argwhere(vm.clear)
+    assert len(got) == 4 and set(got[:, 2]) == {0, 1, 2, 3}
+    (i, j, k) = got[0]
+    vm.observed[i, j, 1] = True
+    vm.predicted[i, j, 2] = True
+    assert sorted(np.argwhere(vm.clear_unknown())[:, 2]) == [0, 3]   # the map's own knowledge decides
+    vm.insert_clear(np.zeros(GRID.dims, bool), GRID, POSE, persistence=2)
+    assert not vm.clear.any()                     # the next window withdrew it
+
+
+def test_a_map_voxel_is_clear_only_if_every_local_voxel_in_it_was_called_clear():
+    vm = VoxelMap((0.0, -3.2, 12.8, 3.2), MapConfig(voxel_m=0.4))
+    clear = np.zeros(GRID.dims, bool)
+    clear[10:12, 16:18, 2:4] = True               # the 8 local voxels of one 0.4 m map voxel
+    vm.insert_clear(clear, GRID, POSE)
+    assert vm.clear.sum() == 1
+    clear[11, 17, 3] = False                      # one of them not sure
+    vm.insert_clear(clear, GRID, POSE)
+    assert not vm.clear.any()
+
+
+@pytest.mark.parametrize("fields", [{"landing_clear_max_p": 0.0}, {"landing_clear_max_p": 1.5},
+                                    {"landing_clear_max_p": 0.1, "landing_observed": False},
+                                    {"landing_clear_max_p": 0.1, "landing_guard_m": None}])
+def test_bad_clear_settings_are_one_line_errors_naming_the_field(fields):
+    with pytest.raises(ConfigError, match="trial.landing_clear_max_p"):
+        TrialConfig.from_dict(fields, "x.yaml")
+
+
+def test_the_setting_is_in_a_network_modules_key_only_when_on():
+    fp = module_fingerprint("occrwkv", None)
+    off = TrialConfig()
+    on = dataclasses.replace(off, landing_clear_max_p=0.1)
+    assert config_hash(on, None, fp) != config_hash(off, None, fp)
+    assert config_hash(on, None, fp) != config_hash(dataclasses.replace(on, landing_clear_max_p=0.2), None, fp)
+    assert config_hash(on, None, None) == config_hash(off, None, None)   # none and the oracles: no probabilities
