@@ -306,9 +306,10 @@ def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None
         # added later (session 18), off = as before; a module without weights has no probabilities
         # to price, so its rows (none, the oracles) keep their keys either way
         del trial["prediction_risk_min_confidence"], trial["prediction_risk_j_per_m"]
-    if trial["landing_clear_max_p"] is None or module is None:
-        # added later (session 19), off = as before; only a gated module has the probabilities
-        del trial["landing_clear_max_p"]
+    if config.clear_landings_max_p is None or module is None:
+        # added later (session 19), off (or no observed landings to refine) = as before; only a
+        # gated module has the probabilities
+        del trial["landing_clear_max_p"], trial["landing_clear_from"]
     if trial["map"]["input_mode"] == "auto":
         # the input the module gets: auto is scan for every checkpoint older than it (so their
         # rows keep their keys) and the checkpoint's own mode otherwise, never the forced one's key

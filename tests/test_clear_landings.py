@@ -10,6 +10,7 @@ from occnav.bench import config_hash, module_fingerprint
 from occnav.errors import ConfigError
 from occnav.grid import GridSpec
 from occnav.mapping import MapConfig, VoxelMap
+from occnav.perception import Completion, PerceptionModule
 from occnav.trial import TrialConfig
 from planners import InflatedGrid, plan
 from planners.api import PlannerError
@@ -102,10 +103,9 @@ def test_a_map_voxel_is_clear_only_if_every_local_voxel_in_it_was_called_clear()
 
 
 @pytest.mark.parametrize("fields", [{"landing_clear_max_p": 0.0}, {"landing_clear_max_p": 1.5},
-                                    {"landing_clear_max_p": 0.1, "landing_observed": False},
-                                    {"landing_clear_max_p": 0.1, "landing_guard_m": None}])
+                                    {"landing_clear_max_p": "low"}, {"landing_clear_from": "ground"}])
 def test_bad_clear_settings_are_one_line_errors_naming_the_field(fields):
-    with pytest.raises(ConfigError, match="trial.landing_clear_max_p"):
+    with pytest.raises(ConfigError, match="trial.landing_clear_(max_p|from)"):
         TrialConfig.from_dict(fields, "x.yaml")
 
 
@@ -115,4 +115,66 @@ def test_the_setting_is_in_a_network_modules_key_only_when_on():
     on = dataclasses.replace(off, landing_clear_max_p=0.1)
     assert config_hash(on, None, fp) != config_hash(off, None, fp)
     assert config_hash(on, None, fp) != config_hash(dataclasses.replace(on, landing_clear_max_p=0.2), None, fp)
+    assert config_hash(on, None, fp) != config_hash(dataclasses.replace(on, landing_clear_from="anywhere"), None, fp)
+    assert config_hash(off, None, fp) == config_hash(dataclasses.replace(off, landing_clear_from="anywhere"), None, fp)
     assert config_hash(on, None, None) == config_hash(off, None, None)   # none and the oracles: no probabilities
+    # it refines the observed-landing rule: without that rule it does nothing, and its key says so
+    for rule_off in ({"landing_observed": False}, {"landing_guard_m": None}):
+        idle = dataclasses.replace(on, **rule_off)
+        assert idle.clear_landings_max_p is None
+        assert config_hash(idle, None, fp) == config_hash(dataclasses.replace(off, **rule_off), None, fp)
+
+
+class AllClear(PerceptionModule):
+    """A gated module sure that nothing is anywhere: p(obstacle) 0 in every voxel."""
+
+    name = "all-clear"
+    grid = GRID
+    uses_input = False
+    confidence_threshold = 0.7
+    with_probs = True
+
+    def complete(self, scan, local_occupancy, points_grid, pose):
+        probs = np.zeros((20,) + self.grid.dims, np.float32)
+        probs[0] = 1.0
+        return Completion(labels=np.zeros(self.grid.dims, np.uint8), probs=probs)
+
+
+def test_a_trial_hands_the_planner_the_networks_word_only_where_the_map_knows_nothing(tmp_path, monkeypatch):
+    import occnav.trial.replanning as replanning
+    from occnav.trial import run_trial
+    from planners.api import UNKNOWN
+    from tests.test_trial import TINY, WALL
+
+    (tmp_path / "wall.yaml").write_text(WALL)
+    seen = []
+    real_plan = replanning.plan
+
+    def recording_plan(req, grid=None):
+        seen.append(req)
+        return real_plan(req, grid=grid)
+
+    monkeypatch.setattr(replanning, "plan", recording_plan)
+    # a guard of 0.4 m: this test's coarse LiDAR (120 azimuths at 5 Hz) leaves the wall's far half
+    # unknown, and at 0.3 m both trials clip the wall's top edge landing behind it (`none` too)
+    cfg = dataclasses.replace(TINY, landing_guard_m=0.4, landing_observed=True)
+    off = run_trial(str(tmp_path / "wall.yaml"), AllClear(), 0, cfg)
+    assert off["landing_clear_max_p"] is None and all(r.landing_clear is None for r in seen)
+    seen.clear()
+    on = run_trial(str(tmp_path / "wall.yaml"), AllClear(), 0, dataclasses.replace(cfg, landing_clear_max_p=0.1))
+    assert on["success"] and on["fly_fraction"] > 0 and on["landing_clear_max_p"] == 0.1
+    words = [r for r in seen if r.landing_clear is not None]
+    assert words and any(r.landing_clear.any() for r in words)
+    assert all(r.start_mode == "fly" for r in words)          # "air": only where to land a hop in flight
+    assert any(r.start_mode == "drive" for r in seen)
+    seen.clear()
+    anywhere = run_trial(str(tmp_path / "wall.yaml"), AllClear(), 0,
+                         dataclasses.replace(cfg, landing_clear_max_p=0.1, landing_clear_from="anywhere"))
+    assert anywhere["success"] and anywhere["landing_clear_from"] == "anywhere"
+    assert any(r.landing_clear is not None and r.start_mode == "drive" for r in seen)
+    inner = lambda m: m[1:-1, 1:-1]                                          # (the fence's ring aside)
+    assert all((inner(r.grid)[inner(r.landing_clear)] == UNKNOWN).all() for r in words)   # never what the map knows
+    # the oracle has no probabilities: the setting leaves it alone
+    seen.clear()
+    oracle = run_trial(str(tmp_path / "wall.yaml"), "oracle", 0, dataclasses.replace(cfg, landing_clear_max_p=0.1))
+    assert oracle["landing_clear_max_p"] is None and all(r.landing_clear is None for r in seen)

@@ -8,6 +8,8 @@ from occnav.configio import check_types, load_dataclass, read_yaml
 from occnav.errors import ConfigError
 from occnav.mapping import MapConfig
 
+LANDING_CLEAR_FROM = ("air", "anywhere")   # TrialConfig.landing_clear_from
+
 
 @dataclass(frozen=True)
 class TrialConfig:
@@ -100,8 +102,14 @@ class TrialConfig:
     # as seen free for the descent a landing prefers (`planners.PlanRequest.landing_clear`). The
     # observed-landing rule moves a landing off the columns no ray went down, often metres on
     # past the wall just hopped; a network that is sure a column is clear is right there 95-99.5 %
-    # of the time on validation frames at 0.1 (docs/results/clear_ground.txt). Gated modules only
+    # of the time on validation frames at 0.1 (docs/results/clear_ground.txt). Gated modules only;
+    # without the observed-landing rule it does nothing
     landing_clear_max_p: float | None = None
+    # ... for which plans: "air", those made while airborne (where to land a hop already flown;
+    # whether to hop is decided as without it), or "anywhere" (rule 13a: every plan, so that
+    # cheaper landings also made hops win on the ground, and then lose again when the next
+    # window withdrew the word: drive-only corridors turned back and forth)
+    landing_clear_from: str = "air"
     # when the completed map has no path, plan on the observed map (and count it in the row)
     # instead of failing: a hallucinated wall may slow a trial, never end it
     fallback_to_observed: bool = True
@@ -156,9 +164,9 @@ class TrialConfig:
         m = self.landing_clear_max_p
         if m is not None and not 0.0 < m < 1.0:
             raise ConfigError(None, "trial.landing_clear_max_p", f"must be in (0, 1) or null (off), got {m!r}")
-        if m is not None and not self.observed_landings:
-            raise ConfigError(None, "trial.landing_clear_max_p",
-                              "needs the observed-landing rule (landing_guard_m set and landing_observed true)")
+        if self.landing_clear_from not in LANDING_CLEAR_FROM:
+            raise ConfigError(None, "trial.landing_clear_from",
+                              f"must be one of {', '.join(LANDING_CLEAR_FROM)}, got {self.landing_clear_from!r}")
         if not self.prediction_risk_j_per_m >= 0:
             raise ConfigError(None, "trial.prediction_risk_j_per_m", f"must be >= 0, got {self.prediction_risk_j_per_m!r}")
         if not 1 <= self.prediction_persistence <= 255:
@@ -184,6 +192,12 @@ class TrialConfig:
         if not isinstance(data, dict):
             raise ConfigError(str(path), None, "must be a mapping")
         return cls.from_dict(data.get("trial", data), str(path))
+
+    @property
+    def clear_landings_max_p(self) -> float | None:
+        """`landing_clear_max_p` as it acts: it refines the observed-landing rule, so without it
+        (no guard, or `landing_observed` off) it does nothing."""
+        return self.landing_clear_max_p if self.observed_landings else None
 
     @property
     def observed_landings(self) -> bool:

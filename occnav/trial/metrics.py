@@ -108,6 +108,7 @@ def trial_row(*, world, spec, module_name, seed, cfg, status, error, state, traj
         "cautious_plans": replanner.cautious_plans,
         # landings on the network's word (None: off, or a module without probabilities)
         "landing_clear_max_p": perceiving.clear_max_p,
+        "landing_clear_from": cfg.landing_clear_from if perceiving.clear_max_p is not None else None,
         "collisions": int(len(s.collision_ids)) if s.collided else 0,
         "min_clearance_m": _finite_or_none(clearance.min_clearance(traj[:, 1:4])),
         "goal_distance_m": float(np.linalg.norm(s.position - goal)),

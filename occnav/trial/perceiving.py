@@ -93,7 +93,7 @@ class Perceiving:
         self.likely_floor = floor if floor is not None and floor < self.threshold else None
         gating = self.threshold > 0 and hasattr(module, "with_probs")
         # the clear layer, like the likely one, needs a gated module's probabilities
-        self.clear_max_p = cfg.landing_clear_max_p if gating else None
+        self.clear_max_p = cfg.clear_landings_max_p if gating else None
         if gating:
             module.with_probs = True   # the gate needs the softmax the map alone would skip
         if hasattr(module, "with_labels"):  # set each trial: a worker reuses its modules

@@ -102,7 +102,8 @@ class Replanner:
         # the landing guard grows from what the scans hit, not from a network's predictions
         seeds = self.map.occupied.copy() if c.landing_guard_m is not None and with_predictions else None
         # a network's confident free space counts as seen for a landing's descent (off: None)
-        clear = self.map.clear_unknown() if c.observed_landings and with_predictions and self.map.clear.any() else None
+        vouch = c.observed_landings and with_predictions and (mode == "fly" or c.landing_clear_from == "anywhere")
+        clear = self.map.clear_unknown() if vouch and self.map.clear.any() else None
         return PlanRequest(grid=grid, origin=origin, voxel_m=voxel, start=tuple(float(v) for v in position),
                            goal=self.goal, costs=self.costs, limits=self.limits,
                            robot_radius_m=r.radius_m + c.planning_margin_m, robot_height_m=r.height_m,
