@@ -66,38 +66,50 @@ def class_frequencies(samples: Iterable[dict[str, Any]], num_classes: int = 20,
 
 
 def _lovasz_grad(gt_sorted: torch.Tensor) -> torch.Tensor:
-    """Gradient of the Lovasz extension w.r.t. sorted errors (Berman et al., Alg. 1)."""
-    gts = gt_sorted.sum()
-    intersection = gts - gt_sorted.cumsum(0)
-    union = gts + (1.0 - gt_sorted).cumsum(0)
+    """Gradient of the Lovasz extension w.r.t. sorted errors (Berman et al., Alg. 1), along the
+    last dim (one row per class)."""
+    gts = gt_sorted.sum(-1, keepdim=True)
+    intersection = gts - gt_sorted.cumsum(-1)
+    union = gts + (1.0 - gt_sorted).cumsum(-1)
     jaccard = 1.0 - intersection / union
-    if gt_sorted.numel() > 1:
-        jaccard = torch.cat([jaccard[:1], jaccard[1:] - jaccard[:-1]])
+    if gt_sorted.shape[-1] > 1:
+        jaccard = torch.cat([jaccard[..., :1], jaccard[..., 1:] - jaccard[..., :-1]], dim=-1)
     return jaccard
+
+
+def _lovasz_rows(probs_t: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """Lovasz-softmax of probs_t [C, N] (each class's probabilities as a row) against labels [N]
+    (ignored entries removed), classes='present'. The present classes' errors are sorted in one
+    call along the rows: torch sorts rows in parallel, and a 128x128x16 grid sorted class by
+    class was most of a `nav` training step on the CPU."""
+    if labels.numel() == 0:
+        return probs_t.sum() * 0.0
+    present = torch.unique(labels)
+    fg = (labels[None, :] == present[:, None]).to(probs_t.dtype)         # [P, N]
+    errors = (fg - probs_t.index_select(0, present)).abs()
+    errors_sorted, perm = torch.sort(errors, dim=1, descending=True)
+    return (errors_sorted * _lovasz_grad(torch.gather(fg, 1, perm))).sum(1).mean()
 
 
 def lovasz_softmax_flat(probs: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
     """probs [N, C] (softmax outputs), labels [N] in 0..C-1 (ignored entries already removed)."""
     if probs.numel() == 0:
         return probs.sum() * 0.0
-    losses = []
-    for c in torch.unique(labels).tolist():  # classes='present'
-        fg = (labels == c).to(probs.dtype)
-        errors = (fg - probs[:, c]).abs()
-        errors_sorted, perm = torch.sort(errors, descending=True)
-        losses.append(torch.dot(errors_sorted, _lovasz_grad(fg[perm])))
-    return torch.stack(losses).mean()
+    return _lovasz_rows(probs.t(), labels)
 
 
 def lovasz_softmax(logits: torch.Tensor, labels: torch.Tensor, ignore: int = IGNORE) -> torch.Tensor:
     """logits [B, C, ...] or [N, C]; labels [B, ...] or [N] with `ignore` entries skipped."""
-    if logits.dim() > 2:
-        c = logits.shape[1]
-        logits = logits.movedim(1, -1).reshape(-1, c)
     labels = labels.reshape(-1)
     keep = labels != ignore
-    probs = F.softmax(logits[keep], dim=1)
-    return lovasz_softmax_flat(probs, labels[keep])
+    if logits.dim() == 2:
+        return lovasz_softmax_flat(F.softmax(logits[keep], dim=1), labels[keep])
+    # the softmax in the grid's own layout, each class a row [C, B * S]: no [N, C] copy of the logits
+    c = logits.shape[1]
+    probs_t = F.softmax(logits, dim=1).reshape(logits.shape[0], c, -1).transpose(0, 1).reshape(c, -1)
+    if not bool(keep.all()):
+        probs_t, labels = probs_t[:, keep], labels[keep]
+    return _lovasz_rows(probs_t, labels)
 
 
 def ce_lovasz(logits: torch.Tensor, labels: torch.Tensor, weight: torch.Tensor | None = None,
@@ -171,10 +183,17 @@ def hidden_obstacle_loss(logits: torch.Tensor, occupancy: torch.Tensor, label: t
         mask &= ~truth | seen_structure(truth, occupancy)
     if not bool(mask.any()):
         return logits.sum() * 0.0
-    z = logits.movedim(1, -1)[mask]          # [N, C]
-    lse = torch.logsumexp(z, dim=1)
-    log_p = torch.logsumexp(z[:, ~free], dim=1) - lse      # log p(obstacle)
-    log_q = torch.logsumexp(z[:, free], dim=1) - lse       # log (1 - p(obstacle))
+    # p(obstacle) and 1 - p(obstacle) over the whole grid in its own layout, as one product of the
+    # softmax with the two classes' indicator columns, then the masked voxels: selecting [N, C]
+    # rows out of channel-first logits and three logsumexps over them, reducing over the strided
+    # class dim, or summing class slices (each slice's backward fills a zero grid) took 2-4x as
+    # long, forward and backward, on a `nav` grid on the CPU. A sum that underflows float32 is
+    # floored at the smallest normal (log -87.3)
+    probs = F.softmax(logits, dim=1)
+    groups = torch.stack([~free, free], dim=1).to(probs.dtype)           # [C, 2]
+    sums = probs.reshape(probs.shape[0], c, -1).transpose(1, 2) @ groups  # [B, S, 2]
+    logs = sums.clamp_min(torch.finfo(probs.dtype).tiny).log().reshape(*probs.shape[:1], *probs.shape[2:], 2)
+    log_p, log_q = logs[..., 0][mask], logs[..., 1][mask]               # log p(obstacle), log (1 - p)
     t = label[mask]
     obstacle = (t > 0) & ~free[t.long().clamp_max(c - 1)]
     return -(pos_weight * log_p[obstacle].sum() + log_q[~obstacle].sum()) / mask.sum()

@@ -144,3 +144,64 @@ def test_train_config_rejects_a_negative_hidden_weight():
         TrainConfig(hidden_pos_weight=0.0)
     with pytest.raises(TrainConfigError, match="hidden_target"):
         TrainConfig(hidden_target="unseen")
+
+
+def _lovasz_per_class(probs, labels):
+    """Berman et al.'s Lovasz-softmax class by class, as the loss was first written: the reference
+    the batched rows must equal."""
+    losses = []
+    for c in torch.unique(labels).tolist():
+        fg = (labels == c).to(probs.dtype)
+        errors = (fg - probs[:, c]).abs()
+        errors_sorted, perm = torch.sort(errors, descending=True)
+        g = fg[perm]
+        gts = g.sum()
+        jac = 1.0 - (gts - g.cumsum(0)) / (gts + (1.0 - g).cumsum(0))
+        jac = torch.cat([jac[:1], jac[1:] - jac[:-1]])
+        losses.append(torch.dot(errors_sorted, jac))
+    return torch.stack(losses).mean()
+
+
+@pytest.mark.parametrize("ties", [False, True])
+def test_the_batched_lovasz_equals_the_class_by_class_one_with_its_gradient(ties):
+    g = torch.Generator().manual_seed(3)
+    logits = torch.randn(2, 5, 6, 7, 3, generator=g, dtype=torch.float64)
+    if ties:   # many equal errors: the order among them must not change the loss
+        logits = (logits * 2).round()
+    labels = torch.randint(0, 5, (2, 6, 7, 3), generator=g)
+    labels[labels == 4] = 1                      # a class absent from the labels
+    labels[0, 0, :, 0] = 255                     # ignored voxels
+    a = logits.clone().requires_grad_(True)
+    fast = lovasz_softmax(a, labels)
+    fast.backward()
+    b = logits.clone().requires_grad_(True)
+    keep = labels.reshape(-1) != 255
+    probs = torch.softmax(b.movedim(1, -1).reshape(-1, 5)[keep], dim=1)
+    ref = _lovasz_per_class(probs, labels.reshape(-1)[keep])
+    ref.backward()
+    assert fast.item() == pytest.approx(ref.item(), abs=1e-12)
+    if not ties:   # at equal errors the loss is not differentiable: each order gives a subgradient
+        assert torch.allclose(a.grad, b.grad, atol=1e-12)
+
+
+def test_the_hidden_obstacle_loss_equals_its_per_voxel_form():
+    from occrwkv.data.labels import DRIVABLE_CLASSES
+    from occrwkv.losses import hidden_obstacle_loss
+
+    g = torch.Generator().manual_seed(5)
+    logits = torch.randn(1, 20, 8, 8, 4, generator=g, dtype=torch.float64, requires_grad=True)
+    label = torch.randint(0, 20, (1, 8, 8, 4), generator=g)
+    label[0, :2] = 255
+    occ = (torch.rand(1, 8, 8, 4, generator=g) < 0.3).float()
+    loss = hidden_obstacle_loss(logits, occ, label, DRIVABLE_CLASSES, pos_weight=2.0)
+    free = torch.zeros(20, dtype=torch.bool)
+    free[0] = True
+    free[list(DRIVABLE_CLASSES)] = True
+    mask = (occ <= 0) & (label != 255)
+    mask[..., 0] = False
+    z = logits.movedim(1, -1)[mask]
+    p = torch.softmax(z, dim=1)[:, ~free].sum(1)
+    t = label[mask]
+    ob = (t > 0) & ~free[t.clamp_max(19)]
+    ref = -(2.0 * torch.log(p[ob]).sum() + torch.log(1 - p[~ob]).sum()) / mask.sum()
+    assert loss.item() == pytest.approx(ref.item(), rel=1e-10)
