@@ -87,7 +87,13 @@ def _lovasz_rows(probs_t: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
     present = torch.unique(labels)
     fg = (labels[None, :] == present[:, None]).to(probs_t.dtype)         # [P, N]
     errors = (fg - probs_t.index_select(0, present)).abs()
-    errors_sorted, perm = torch.sort(errors, dim=1, descending=True)
+    if errors.device.type == "cpu":
+        # numpy's sort is 2.3x torch's on these rows (4 x 262k floats: 26 against 59 ms, 2 threads);
+        # only the order comes from it, the sorted errors keep their graph through the gather
+        perm = torch.from_numpy(np.argsort(-errors.detach().numpy(), axis=1))
+        errors_sorted = torch.gather(errors, 1, perm)
+    else:
+        errors_sorted, perm = torch.sort(errors, dim=1, descending=True)
     return (errors_sorted * _lovasz_grad(torch.gather(fg, 1, perm))).sum(1).mean()
 
 
