@@ -97,6 +97,20 @@ def _lovasz_rows(probs_t: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
     return (errors_sorted * _lovasz_grad(torch.gather(fg, 1, perm))).sum(1).mean()
 
 
+def lovasz_softmax_per_class(probs: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """The same loss class by class, as Berman et al. write it (one sort per present class): the
+    reference `lovasz_softmax_flat` is tested and timed against. probs [N, C], labels [N]."""
+    if probs.numel() == 0:
+        return probs.sum() * 0.0
+    losses = []
+    for k in torch.unique(labels).tolist():
+        fg = (labels == k).to(probs.dtype)
+        errors = (fg - probs[:, k]).abs()
+        errors_sorted, perm = torch.sort(errors, descending=True)
+        losses.append(torch.dot(errors_sorted, _lovasz_grad(fg[perm])))
+    return torch.stack(losses).mean()
+
+
 def lovasz_softmax_flat(probs: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
     """probs [N, C] (softmax outputs), labels [N] in 0..C-1 (ignored entries already removed)."""
     if probs.numel() == 0:

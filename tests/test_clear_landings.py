@@ -141,20 +141,12 @@ class AllClear(PerceptionModule):
 
 
 def test_a_trial_hands_the_planner_the_networks_word_only_where_the_map_knows_nothing(tmp_path, monkeypatch):
-    import occnav.trial.replanning as replanning
     from occnav.trial import run_trial
     from planners.api import UNKNOWN
-    from tests.test_trial import TINY, WALL
+    from tests.test_trial import TINY, WALL, record_plan_requests
 
     (tmp_path / "wall.yaml").write_text(WALL)
-    seen = []
-    real_plan = replanning.plan
-
-    def recording_plan(req, grid=None):
-        seen.append(req)
-        return real_plan(req, grid=grid)
-
-    monkeypatch.setattr(replanning, "plan", recording_plan)
+    seen = record_plan_requests(monkeypatch)
     # a guard of 0.4 m: this test's coarse LiDAR (120 azimuths at 5 Hz) leaves the wall's far half
     # unknown, and at 0.3 m both trials clip the wall's top edge landing behind it (`none` too)
     cfg = dataclasses.replace(TINY, landing_guard_m=0.4, landing_observed=True)

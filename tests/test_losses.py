@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from occrwkv.losses import (ce_lovasz, class_frequencies, class_weights, lovasz_softmax,
-                            lovasz_softmax_flat, occupancy_target)
+                            lovasz_softmax_flat, lovasz_softmax_per_class, occupancy_target)
 
 
 def test_lovasz_of_a_perfect_prediction_is_zero():
@@ -146,22 +146,6 @@ def test_train_config_rejects_a_negative_hidden_weight():
         TrainConfig(hidden_target="unseen")
 
 
-def _lovasz_per_class(probs, labels):
-    """Berman et al.'s Lovasz-softmax class by class, as the loss was first written: the reference
-    the batched rows must equal."""
-    losses = []
-    for c in torch.unique(labels).tolist():
-        fg = (labels == c).to(probs.dtype)
-        errors = (fg - probs[:, c]).abs()
-        errors_sorted, perm = torch.sort(errors, descending=True)
-        g = fg[perm]
-        gts = g.sum()
-        jac = 1.0 - (gts - g.cumsum(0)) / (gts + (1.0 - g).cumsum(0))
-        jac = torch.cat([jac[:1], jac[1:] - jac[:-1]])
-        losses.append(torch.dot(errors_sorted, jac))
-    return torch.stack(losses).mean()
-
-
 @pytest.mark.parametrize("ties", [False, True])
 def test_the_batched_lovasz_equals_the_class_by_class_one_with_its_gradient(ties):
     g = torch.Generator().manual_seed(3)
@@ -177,7 +161,7 @@ def test_the_batched_lovasz_equals_the_class_by_class_one_with_its_gradient(ties
     b = logits.clone().requires_grad_(True)
     keep = labels.reshape(-1) != 255
     probs = torch.softmax(b.movedim(1, -1).reshape(-1, 5)[keep], dim=1)
-    ref = _lovasz_per_class(probs, labels.reshape(-1)[keep])
+    ref = lovasz_softmax_per_class(probs, labels.reshape(-1)[keep])
     ref.backward()
     assert fast.item() == pytest.approx(ref.item(), abs=1e-12)
     if not ties:   # at equal errors the loss is not differentiable: each order gives a subgradient

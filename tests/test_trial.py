@@ -229,14 +229,10 @@ objects:
 """
 
 
-def test_the_landing_guard_reaches_the_planner_grown_from_observed_voxels_only(tmp_path, monkeypatch):
-    """A wall across the whole world must be flown over; with the guard on, every plan request
-    carries it, seeded with the map's observed obstacles and not with the oracle's predictions."""
-    import dataclasses
-
+def record_plan_requests(monkeypatch) -> list:
+    """The `PlanRequest`s a trial's replanner sends, in order (the planner still answers them)."""
     import occnav.trial.replanning as replanning
 
-    (tmp_path / "wall.yaml").write_text(WALL)
     seen = []
     real_plan = replanning.plan
 
@@ -245,6 +241,16 @@ def test_the_landing_guard_reaches_the_planner_grown_from_observed_voxels_only(t
         return real_plan(req, grid=grid)
 
     monkeypatch.setattr(replanning, "plan", recording_plan)
+    return seen
+
+
+def test_the_landing_guard_reaches_the_planner_grown_from_observed_voxels_only(tmp_path, monkeypatch):
+    """A wall across the whole world must be flown over; with the guard on, every plan request
+    carries it, seeded with the map's observed obstacles and not with the oracle's predictions."""
+    import dataclasses
+
+    (tmp_path / "wall.yaml").write_text(WALL)
+    seen = record_plan_requests(monkeypatch)
     row = run_trial(str(tmp_path / "wall.yaml"), "oracle", 0,
                     dataclasses.replace(TINY, landing_guard_m=0.4, landing_observed=True))
     assert row["success"] and row["fly_fraction"] > 0

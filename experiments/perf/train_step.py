@@ -24,28 +24,16 @@ sys.path.insert(0, str(ROOT))
 
 def reference_lovasz(logits, labels, ignore=255):
     """The Lovasz-softmax as first written (session 2): an [N, C] copy, one sort per class."""
-    import torch
     import torch.nn.functional as F
+
+    from occrwkv.losses import lovasz_softmax_per_class
 
     c = logits.shape[1]
     if logits.dim() > 2:
         logits = logits.movedim(1, -1).reshape(-1, c)
     labels = labels.reshape(-1)
     keep = labels != ignore
-    probs, labels = F.softmax(logits[keep], dim=1), labels[keep]
-    if probs.numel() == 0:
-        return probs.sum() * 0.0
-    losses = []
-    for k in torch.unique(labels).tolist():
-        fg = (labels == k).to(probs.dtype)
-        errors = (fg - probs[:, k]).abs()
-        errors_sorted, perm = torch.sort(errors, descending=True)
-        g = fg[perm]
-        gts = g.sum()
-        jac = 1.0 - (gts - g.cumsum(0)) / (gts + (1.0 - g).cumsum(0))
-        jac = torch.cat([jac[:1], jac[1:] - jac[:-1]]) if g.numel() > 1 else jac
-        losses.append(torch.dot(errors_sorted, jac))
-    return torch.stack(losses).mean()
+    return lovasz_softmax_per_class(F.softmax(logits[keep], dim=1), labels[keep])
 
 
 def reference_hidden(logits, occupancy, label, free_classes, pos_weight, ignore=255):
