@@ -306,6 +306,9 @@ def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None
         # added later (session 18), off = as before; a module without weights has no probabilities
         # to price, so its rows (none, the oracles) keep their keys either way
         del trial["prediction_risk_min_confidence"], trial["prediction_risk_j_per_m"]
+        del trial["prediction_risk_hop_ahead"]
+    elif not trial["prediction_risk_hop_ahead"]:   # added later (session 20), off = rule 12c's rows
+        del trial["prediction_risk_hop_ahead"]
     if config.clear_landings_max_p is None or module is None:
         # added later (session 19), off (or no observed landings to refine) = as before; only a
         # gated module has the probabilities

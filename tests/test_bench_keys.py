@@ -89,3 +89,9 @@ def test_the_likely_obstacle_price_is_in_a_network_modules_key_only_when_on():
     assert config_hash(off, None, fp) == config_hash(dataclasses.replace(off, prediction_risk_j_per_m=5.0), None, fp)
     # none and the oracles have no probabilities: their rows are the same and keep their keys
     assert config_hash(on, None, None) == config_hash(off, None, None)
+    # the shortcut condition (session 20): off keeps rule 12c's keys, on is a new key, and it
+    # means nothing without the price
+    ahead = dataclasses.replace(on, prediction_risk_hop_ahead=True)
+    assert config_hash(ahead, None, fp) != config_hash(on, None, fp)
+    assert config_hash(dataclasses.replace(off, prediction_risk_hop_ahead=True), None, fp) == config_hash(off, None, fp)
+    assert config_hash(ahead, None, None) == config_hash(off, None, None)

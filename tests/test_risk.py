@@ -147,3 +147,32 @@ def test_a_likely_wall_across_the_world_is_hopped_when_its_price_beats_the_hop(t
     dear, _ = _run(tmp_path, narrow, 5000.0, 3.2)
     assert dear["status"] == "success" and dear["takeoffs"] >= 1 and dear["cautious_plans"] >= 1
     assert dear["fallback_plans"] == 0
+
+
+def test_a_hop_alternative_counts_as_a_shortcut_only_if_it_takes_off_nearer_the_goal():
+    from occnav.robot import load_robot_config
+    from occnav.trial.replanning import Replanner
+    from planners import PlanResult
+    rep = Replanner(TINY, load_robot_config(TINY.robot), VoxelMap((-4.0, -5.0, 4.0, 5.0), MapConfig()), (3.0, 0.0, 0.0), 0)
+
+    def hop(*xy_lift):   # drive to the take-off point, climb, fly 1 m on towards +x, land
+        (x, y) = xy_lift
+        w = np.array([[-1.0, 0.0, 0.0], [x, y, 0.0], [x + 0.5, y, 1.0], [x + 1.0, y, 0.0]])
+        return PlanResult(success=True, waypoints=w, times_s=np.arange(4.0), modes=["drive", "takeoff", "fly"])
+
+    assert rep._hops_ahead(hop(0.0, 0.0), (-1.0, 0.0, 0.0))       # 3 m from the goal, the robot 4 m
+    assert rep._hops_ahead(hop(-1.0, 0.0), (-1.0, 0.0, 0.0))      # from where it stands
+    assert rep._hops_ahead(hop(-1.3, 0.0), (-1.0, 0.0, 0.0))      # backing off 0.3 m first (reach 0.6 m)
+    assert not rep._hops_ahead(hop(-2.5, 0.0), (-1.0, 0.0, 0.0))  # back past the robot first
+    assert not rep._hops_ahead(hop(-1.0, 3.0), (-1.0, 0.0, 0.0))  # sideways: 5 m from the goal
+
+
+def test_hop_ahead_keeps_the_hop_over_a_likely_wall_ahead(tmp_path):
+    narrow = WORLD.replace("bounds: [-4, -5, 4, 5]", "bounds: [-4, -3, 4, 3]")
+    path = tmp_path / "band.yaml"
+    path.write_text(narrow)
+    cfg = TrialConfig(**{**TINY.__dict__, "prediction_risk_min_confidence": 0.4, "prediction_risk_j_per_m": 5000.0,
+                         "prediction_risk_hop_ahead": True})
+    row = run_trial(str(path), LikelyBand(3.2), 0, cfg)
+    assert row["status"] == "success" and row["takeoffs"] >= 1 and row["cautious_plans"] >= 1
+    assert row["prediction_risk_hop_ahead"] is True

@@ -97,6 +97,12 @@ class TrialConfig:
     # None: off (the floor must lie below the module's gate; for modules without one it is off)
     prediction_risk_min_confidence: float | None = None
     prediction_risk_j_per_m: float = 0.0
+    # ... and the hop it buys must be a shortcut: True takes a cautious plan only when its first
+    # take-off lies no farther from the goal (in the plane, give or take the inflation's reach)
+    # than the robot stands. Without it (rule 12c)
+    # a corridor's cautious plan drove the robot 10 m back towards the start to hop there, and the
+    # trial timed out; the hops that paid in wall-pillars all took off nearer the goal
+    prediction_risk_hop_ahead: bool = False
     # Landings on a network's word (off: None): with `observed_landings`, a voxel the scans never
     # saw whose p(obstacle) stays below this in `prediction_persistence` consecutive cycles counts
     # as seen free for the descent a landing prefers (`planners.PlanRequest.landing_clear`). The

@@ -105,6 +105,7 @@ def trial_row(*, world, spec, module_name, seed, cfg, status, error, state, traj
         # adopted plans that came from the cautious map
         "prediction_risk_min_confidence": perceiving.likely_floor,
         "prediction_risk_j_per_m": replanner.risk_j_per_m if perceiving.likely_floor is not None else 0.0,
+        "prediction_risk_hop_ahead": bool(perceiving.likely_floor is not None and cfg.prediction_risk_hop_ahead),
         "cautious_plans": replanner.cautious_plans,
         # landings on the network's word (None: off, or a module without probabilities)
         "landing_clear_max_p": perceiving.clear_max_p,

@@ -20,7 +20,8 @@
   them (`planners.risk`), and it decides one thing only: whether to drive or to fly. A drive-only
   plan on the completed map is matched by one on the cautious map, where the likely obstacles that
   drive runs past block (each 26-connected component whole; the rest stay free for a landing); if
-  that one flies and costs less energy than the drive plus its price, it is taken. The
+  that one flies and costs less energy than the drive plus its price, it is taken
+  (`prediction_risk_hop_ahead`: only if it takes off no farther from the goal than the robot is). The
   keep-or-replace rule adds the price to whichever of the tracked and the new path drives only,
   when the other flies. Between two drives the price plays no part: a wrong drive costs a few
   metres, and the likely layer's voxels are obstacles less than a third of the time (rule 11: route
@@ -149,6 +150,18 @@ class Replanner:
         self._refresh(self.cautious, s.position, mode)
         return self._plan_on(self.cautious, s, mode)
 
+    def _hops_ahead(self, path: PlanResult, position) -> bool:
+        """Does `path` leave the ground no farther from the goal (in the plane) than `position`,
+        give or take the inflation's reach (a hop from where the robot stands, which may first
+        back off the wall it climbs, counts)?"""
+        w = np.asarray(path.waypoints, dtype=np.float64)
+        up = np.flatnonzero(w[:, 2] > SNAP_M)
+        goal = np.asarray(self.goal[:2], dtype=np.float64)
+        # the take-off is the last ground waypoint before the first airborne one
+        lift = w[max(int(up[0]) - 1, 0), :2] if len(up) else w[-1, :2]
+        here = np.hypot(*(np.asarray(position[:2], dtype=np.float64) - goal))
+        return bool(np.hypot(*(lift - goal)) <= here + self._reach_m())
+
     def _route_columns(self, waypoints) -> np.ndarray:
         """bool [X, Y]: the map columns within the inflation's reach of the driven parts of a path."""
         g = self.map.grid
@@ -217,7 +230,8 @@ class Replanner:
             if res.success and self.risk_field is not None and not _flies(res.waypoints):
                 alt = self._cautious_alternative(res, s, mode)
                 if alt is not None and alt.success and _flies(alt.waypoints) \
-                        and alt.energy_j < res.energy_j + self._risk_of(res):
+                        and alt.energy_j < res.energy_j + self._risk_of(res) \
+                        and (not self.cfg.prediction_risk_hop_ahead or self._hops_ahead(alt, s.position)):
                     res, from_cautious = alt, True
         if (res is None or not res.success) and self.cfg.fallback_to_observed and self._predictions_block():
             self._refresh(self.observed, s.position, mode)
