@@ -59,7 +59,7 @@ def main() -> int:
             print(f"{path}: no such file ({what})", file=sys.stderr)
             return 2
 
-    from occnav.compare import compare_rows, format_comparison
+    from occnav.compare import compare_by, compare_rows, format_comparison, format_table
     from occnav.errors import ConfigError
     from occnav.perception import fusion_threshold
     from occnav.report import load_rows_or_fail
@@ -99,6 +99,8 @@ def main() -> int:
         print(f"{args.base}: no (world, seed, {args.module}) rows in common with the candidate's", file=sys.stderr)
         return 2
     print(format_comparison(summary, only_base, only_new), end="")
+    for field in ("family", "seed"):   # where the change acted: the verdict's first question after
+        print(f"\nby {field}:\n" + format_table(compare_by(base, rows, field)), end="")
     s = summary[-1]
     ok = passes(s, only_new, args.max_time, args.max_energy)
     print(f"\nfailures {s['failures_base']} -> {s['failures_new']}; geo-means candidate / base: time "

@@ -7,7 +7,8 @@ fail or newly succeed, how many rows changed at all (any outcome field; wall-clo
 and the checkpoint path are not outcomes), and over the rows finished both ways the ratio of
 summed time and energy (new / base, with a paired-bootstrap 95 % interval) and the geometric mean
 of the per-row ratios. A rule that acts only in some trials (the stall recovery) should leave
-every other row as it was: `changed` counts them.
+every other row as it was: `changed` counts them. `compare_by` splits the summaries by family or
+trial seed, `format_changed` lists the changed pairs.
 """
 from __future__ import annotations
 
@@ -70,7 +71,40 @@ def compare_rows(base: list[dict], new: list[dict]) -> tuple[list[dict], list[tu
     return out, sorted(set(b) - set(n), key=str), sorted(set(n) - set(b), key=str)
 
 
-def format_comparison(summary: list[dict], only_base=(), only_new=()) -> str:
+def compare_by(base: list[dict], new: list[dict], field: str) -> list[dict]:
+    """Per-module summaries of `compare_rows`, split by a row field (`family`, `seed`): where a
+    change acted. Each summary's `perception` reads "MODULE FIELD=VALUE"."""
+    b = {_key(r): r for r in base if not is_error(r)}
+    n = {_key(r): r for r in new if not is_error(r)}
+    common = [k for k in b if k in n]
+    out = []
+    for m in _module_order(k[2] for k in common):
+        mine = [k for k in common if k[2] == m]
+        for g in sorted({b[k].get(field) for k in mine}, key=str):
+            out.append(_summary(f"{m} {field}={g}", [(b[k], n[k]) for k in mine if b[k].get(field) == g]))
+    return out
+
+
+def format_changed(base: list[dict], new: list[dict]) -> str:
+    """One line per pair whose outcome changed: status, time, energy and take-offs, base -> new."""
+    b = {_key(r): r for r in base if not is_error(r)}
+    rows = [(b[_key(r)], r) for r in new if not is_error(r) and _key(r) in b and changed(b[_key(r)], r)]
+    head = ("world", "seed", "module", "status", "time (s)", "energy (J)", "take-offs", "time ratio", "energy ratio")
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    for o, r in sorted(rows, key=lambda p: (str(p[0]["world"]), p[0]["seed"], p[0]["perception"])):
+        def arrow(f, fmt):
+            a, z = o.get(f), r.get(f)
+            return "–" if a is None or z is None else f"{a:{fmt}} -> {z:{fmt}}"
+        ratio = lambda f: (f"{r[f] / o[f]:.3f}" if o.get(f) and r.get(f) is not None else "–")
+        lines.append("| " + " | ".join([str(o["world"]), str(o["seed"]), o["perception"],
+                                        f"{o['status']} -> {r['status']}", arrow("movement_time_s", ".1f"),
+                                        arrow("energy_j", ".0f"), arrow("takeoffs", "d"), ratio("movement_time_s"),
+                                        ratio("energy_j")]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def format_table(summary: list[dict]) -> str:
+    """The comparison's table alone (one line per summary)."""
     def ci(s, name):
         return _ci(s[f"{name}_ratio"], s[f"{name}_ratio_lo"], s[f"{name}_ratio_hi"], 3)
 
@@ -83,6 +117,11 @@ def format_comparison(summary: list[dict], only_base=(), only_new=()) -> str:
             str(s["n_both"]), ci(s, "time"), ci(s, "energy"),
             f"{s['time_geomean']:.3f}" if math.isfinite(s["time_geomean"]) else "–",
             f"{s['energy_geomean']:.3f}" if math.isfinite(s["energy_geomean"]) else "–"]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def format_comparison(summary: list[dict], only_base=(), only_new=()) -> str:
+    lines = [format_table(summary).rstrip("\n")]
     pooled = summary[-1] if summary else None
     if pooled is not None:
         for what in ("newly_failed", "newly_succeeded"):

@@ -55,3 +55,23 @@ def test_cli_prints_the_table_and_fails_in_one_line(tmp_path, capsys):
     (tmp_path / "other.jsonl").write_text(json.dumps(_row("z", 3, "none", True, 1.0, 1.0)) + "\n")
     assert main(["compare", str(tmp_path / "base"), str(tmp_path / "other.jsonl")]) == 2
     assert "not the same trials" in capsys.readouterr().err
+
+
+def test_the_comparison_splits_by_family_and_lists_the_changed_pairs(tmp_path, capsys):
+    from occnav.compare import compare_by, format_changed
+    base, new = _runs()
+    for rows in (base, new):
+        for r in rows:
+            r["family"] = "fam-" + r["world"]
+    by = {s["perception"]: s for s in compare_by(base, new, "family")}
+    assert list(by) == ["none family=fam-a", "none family=fam-b", "occrwkv family=fam-a", "occrwkv family=fam-b"]
+    assert by["none family=fam-a"]["changed"] == 0 and by["none family=fam-b"]["changed"] == 1
+    assert by["none family=fam-b"]["energy_geomean"] == pytest.approx(2.0)
+    table = format_changed(base, new)
+    assert "| b | 0 | none | success -> success | 20.0 -> 15.0 | 200 -> 400 | – | 0.750 | 2.000 |" in table
+    assert "| a | 0 | none |" not in table and len(table.strip().splitlines()) == 2 + 3   # head + 3 changed
+    for name, rows in (("base", base), ("new", new)):
+        (tmp_path / f"{name}.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert main(["compare", str(tmp_path / "base.jsonl"), str(tmp_path / "new.jsonl"), "--by", "seed", "--changed"]) == 0
+    out = capsys.readouterr().out
+    assert "by seed:" in out and "| none seed=0 | 2 |" in out and "changed pairs:" in out
