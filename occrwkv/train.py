@@ -50,6 +50,7 @@ import torch
 from torch.utils.data import DataLoader, Sampler
 from tqdm import tqdm
 
+from .data.class_counts import cached_class_frequencies
 from .data.dataset import INPUT_MODES, SSCDataset, collate
 from .config import resolve_config
 from .configio import check_types, load_dataclass, read_yaml
@@ -301,8 +302,8 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
     if len(train_set) == 0:
         raise TrainingSetupError(f"{data_dir}: the train split has no frames (sequences/XX/voxels/*.bin)")
     # the loss weights 1/ln(count) live in the model config, so the checkpoint carries them
-    sc_freq, ss_freq = class_frequencies((train_set.load(i, accumulate=False) for i in range(len(train_set))),
-                                         progress=progress and info.is_main)
+    sc_freq, ss_freq = cached_class_frequencies(train_set, lambda: class_frequencies(
+        (train_set.load(i, accumulate=False) for i in range(len(train_set))), progress=progress and info.is_main))
     cfg = cfg.replace(sc_class_freq=sc_freq, ss_class_freq=ss_freq)
     model = occrwkv.build(model_name, cfg, **(build_kwargs or {}))
     if init_from is not None and not resume:

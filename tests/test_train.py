@@ -213,3 +213,31 @@ def test_averaged_checkpoints_hold_the_mean_of_the_weights(tmp_path):
         average_checkpoints([tmp_path / "a.pt", tmp_path / "other.pt"], tmp_path / "bad.pt")
     with pytest.raises(CheckpointError, match="at least two"):
         average_checkpoints([tmp_path / "a.pt"], tmp_path / "bad.pt")
+
+
+def test_class_frequencies_are_counted_once_per_dataset_state(tmp_path, monkeypatch):
+    from occrwkv.config import resolve_config
+    from occrwkv.data.class_counts import CACHE_FILE, cached_class_frequencies
+    from occrwkv.data.dataset import SSCDataset
+    from occrwkv.losses import class_frequencies
+
+    root = write_tiny_dataset(tmp_path / "data", {"00": 2, "01": 1}, seed=3)
+    ds = SSCDataset(root, "train", resolve_config("tiny"))
+    calls = []
+
+    def count():
+        calls.append(1)
+        return class_frequencies((ds.load(i, accumulate=False) for i in range(len(ds))), progress=False)
+
+    first = cached_class_frequencies(ds, count)
+    assert cached_class_frequencies(ds, count) == first and len(calls) == 1   # the second run reads them
+    assert (root / CACHE_FILE).is_file() and sum(first[0]) > 0
+    seq, frame = ds.frames[0]
+    label = io.frame_path(root, seq, "voxels", frame, ".label")
+    raw = np.fromfile(label, dtype=np.uint16)
+    raw[:50] = 40                               # 50 voxels relabelled: the count must be made again
+    raw.tofile(label)
+    second = cached_class_frequencies(ds, count)
+    assert len(calls) == 2 and second != first
+    (root / CACHE_FILE).write_text("{not json")  # a broken cache is a miss, not an error
+    assert cached_class_frequencies(ds, count) == second and len(calls) == 3
