@@ -313,6 +313,9 @@ def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None
         # added later (session 19), off (or no observed landings to refine) = as before; only a
         # gated module has the probabilities
         del trial["landing_clear_max_p"], trial["landing_clear_from"]
+    if trial["prediction_near_seen_voxels"] is None or module is None:
+        # added later (session 20), off = as before; only a gated module's guesses are filtered
+        del trial["prediction_near_seen_voxels"]
     if trial["map"]["input_mode"] == "auto":
         # the input the module gets: auto is scan for every checkpoint older than it (so their
         # rows keep their keys) and the checkpoint's own mode otherwise, never the forced one's key

@@ -95,3 +95,14 @@ def test_the_likely_obstacle_price_is_in_a_network_modules_key_only_when_on():
     assert config_hash(ahead, None, fp) != config_hash(on, None, fp)
     assert config_hash(dataclasses.replace(off, prediction_risk_hop_ahead=True), None, fp) == config_hash(off, None, fp)
     assert config_hash(ahead, None, None) == config_hash(off, None, None)
+
+
+def test_the_near_seen_filter_is_in_a_network_modules_key_only_when_on():
+    import dataclasses
+
+    fp = module_fingerprint("occrwkv", None)
+    off = TrialConfig()
+    on = dataclasses.replace(off, prediction_near_seen_voxels=2.0)
+    assert config_hash(on, None, fp) != config_hash(off, None, fp)
+    assert config_hash(on, None, fp) != config_hash(dataclasses.replace(on, prediction_near_seen_voxels=3.0), None, fp)
+    assert config_hash(on, None, None) == config_hash(off, None, None)   # none and the oracles: unchanged

@@ -275,3 +275,40 @@ def test_persistence_keeps_a_flickering_prediction_out_of_the_map(worlds):
     assert run_trial(path, ungated, 0, steady)["fallback_plans"] >= 1
     with pytest.raises(Exception, match="trial.prediction_persistence"):
         TrialConfig.from_dict({"prediction_persistence": 0}, "x.yaml")
+
+
+def test_near_seen_keeps_only_the_columns_close_to_what_the_input_saw():
+    from occnav.trial.perceiving import near_seen
+    occ = np.zeros((12, 12, 4), bool)
+    occ[5, 5, 2] = True                      # one obstacle voxel above the ground layer
+    occ[0, 11, 0] = True                     # ground layer only: not an obstacle column
+    labels = np.full((12, 12, 4), CLASS_ID["building"], np.uint8)
+    out = near_seen(labels, occ, 2)
+    kept = out.any(axis=2)
+    assert kept[5, 5] and kept[6, 5] and kept[6, 6] and kept[4, 4]     # distance 0, 1, 1.41
+    assert not kept[7, 5] and not kept[0, 11] and kept.sum() == 9      # distance 2 and beyond: out
+    assert not near_seen(labels, np.zeros_like(occ), 2).any()          # nothing seen: nothing added
+
+
+class SureFarWall(FlickeringWall):
+    """The flickering wall's module, sure of it on every call: a gated wall in open space."""
+
+    name = "sure-far-wall"
+
+    def complete(self, scan, local_occupancy, points_grid, pose):
+        self.calls = 0                        # the parent counts it to 1: never the empty call
+        return super().complete(scan, local_occupancy, points_grid, pose)
+
+
+def test_a_wall_far_from_anything_seen_stays_out_with_near_seen(worlds):
+    keys = ("status", "movement_time_s", "energy_j", "replans", "fallback_plans")
+    path = str(worlds / "empty.yaml")
+    walled = run_trial(path, SureFarWall(), 0, WALLED)
+    assert walled["fallback_plans"] >= 1 and walled["prediction_near_seen_voxels"] is None
+    near = TrialConfig(**{**WALLED.__dict__, "prediction_near_seen_voxels": 2.0})
+    row = run_trial(path, SureFarWall(), 0, near)
+    assert {k: row[k] for k in keys} == {k: v for k, v in run_trial(path, "none", 0, near).items() if k in keys}
+    assert row["prediction_near_seen_voxels"] == 2.0
+    assert run_trial(path, "oracle", 0, near)["prediction_near_seen_voxels"] is None   # no gate, no filter
+    with pytest.raises(Exception, match="trial.prediction_near_seen_voxels"):
+        TrialConfig.from_dict({"prediction_near_seen_voxels": 0}, "x.yaml")

@@ -86,6 +86,14 @@ class TrialConfig:
     # it comes back. Modules with a confidence threshold only (the oracle's labels do not flicker). 2: chosen on the
     # validation worlds against 1 by a rule written before the run (README)
     prediction_persistence: int = 2
+    # Gated predictions only near what the module's input saw (None: off): a voxel enters only in
+    # a column closer than this many voxels of the module's grid to a column where its input holds
+    # an obstacle above the ground layer (`occrwkv.fusion.ring_of`'s distance). The gate's own
+    # criterion, an added voxel right at least half the time, holds only there: on validation
+    # frames at the shipped gate the added voxels are right 58 % of the time in the seen columns,
+    # 50 % one voxel out, 37 % 2-4 voxels out, 29 % and 19 % farther
+    # (docs/results/fusion_occrwkv_s16.txt), and false obstacles cost energy
+    prediction_near_seen_voxels: float | None = None
     # A price on likely obstacles (occnav/trial/replanning.py, planners/risk.py): a network's voxel
     # whose p(obstacle) reaches this floor but not the gate (in `prediction_persistence`
     # consecutive cycles, like the gate's; it then stays until the scans observe it) blocks nothing,
@@ -175,6 +183,9 @@ class TrialConfig:
                               f"must be one of {', '.join(LANDING_CLEAR_FROM)}, got {self.landing_clear_from!r}")
         if not self.prediction_risk_j_per_m >= 0:
             raise ConfigError(None, "trial.prediction_risk_j_per_m", f"must be >= 0, got {self.prediction_risk_j_per_m!r}")
+        n = self.prediction_near_seen_voxels
+        if n is not None and not n > 0:
+            raise ConfigError(None, "trial.prediction_near_seen_voxels", f"must be > 0 or null (off), got {n!r}")
         if not 1 <= self.prediction_persistence <= 255:
             raise ConfigError(None, "trial.prediction_persistence", f"must be in 1..255, got {self.prediction_persistence!r}")
         if self.unknown_policy not in ("optimistic", "pessimistic"):

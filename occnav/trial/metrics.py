@@ -101,6 +101,7 @@ def trial_row(*, world, spec, module_name, seed, cfg, status, error, state, traj
         "perception_latency_mean_s": _mean(perc_lat), "perception_latency_max_s": _max(perc_lat),
         "perception_calls": len(perc_lat),
         "prediction_min_confidence": perceiving.threshold,
+        "prediction_near_seen_voxels": perceiving.near_seen_voxels,
         # likely-obstacle pricing (perceiving.likely_floor None: off): its floor, weight and the
         # adopted plans that came from the cautious map
         "prediction_risk_min_confidence": perceiving.likely_floor,

@@ -12,6 +12,9 @@ map only through these rules, so that a wrong prediction can slow a trial but ne
 - persistence: with `TrialConfig.prediction_persistence` k > 1, a gated voxel enters only after
   k consecutive cycles passed it, so that one the network flickers on does not cut the path
   each time it returns;
+- near what was seen (off by default): with `TrialConfig.prediction_near_seen_voxels`, a gated
+  voxel enters only in a column that close to one where the module's input holds an obstacle
+  (`near_seen`);
 - observed wins: predictions fill only voxels the robot has never observed (`MapConfig`),
   so a voxel seen free stays free;
 - the robot's own column and the goal's are never covered (`prediction_clear_radius_m`);
@@ -79,6 +82,20 @@ def likely(completion, floor: float, threshold: float, free_classes=(), p_obstac
     return np.where((p >= floor) & (p < threshold), p, 0.0).astype(np.float32)
 
 
+def near_seen(labels: np.ndarray, occupancy: np.ndarray, max_voxels: float) -> np.ndarray:
+    """`labels` with every column at `max_voxels` or more (of the grid, in the plane) from the
+    nearest column where `occupancy` holds an obstacle above the ground layer emptied (the
+    distance of `occrwkv.fusion.ring_of`)."""
+    from scipy.ndimage import distance_transform_edt
+
+    seen = np.asarray(occupancy, dtype=bool)[:, :, 1:].any(axis=2)
+    if not seen.any():
+        return np.zeros_like(labels)
+    out = labels.copy()
+    out[distance_transform_edt(~seen) >= max_voxels] = 0
+    return out
+
+
 class Perceiving:
     def __init__(self, module, cfg, goal):
         self.module, self.cfg, self.goal = module, cfg, np.asarray(goal, dtype=np.float64)
@@ -94,6 +111,8 @@ class Perceiving:
         gating = self.threshold > 0 and hasattr(module, "with_probs")
         # the clear layer, like the likely one, needs a gated module's probabilities
         self.clear_max_p = cfg.clear_landings_max_p if gating else None
+        # for a module with a confidence gate only: the oracle's labels are not guesses
+        self.near_seen_voxels = cfg.prediction_near_seen_voxels if self.threshold > 0 else None
         if gating:
             module.with_probs = True   # the gate needs the softmax the map alone would skip
         if hasattr(module, "with_labels"):  # set each trial: a worker reuses its modules
@@ -118,6 +137,8 @@ class Perceiving:
             needs_p = self.likely_floor is not None or self.clear_max_p is not None
             p = obstacle_p(completion, free) if needs_p else None
             labels = gate(completion, self.threshold, free, p)
+            if self.near_seen_voxels is not None:
+                labels = near_seen(labels, occupancy, self.near_seen_voxels)
             soft = None if self.likely_floor is None else likely(completion, self.likely_floor, self.threshold, free, p)
             clear = None if self.clear_max_p is None or p is None else p < self.clear_max_p
             sensing.wall_s["perception"] += time.perf_counter() - t0
