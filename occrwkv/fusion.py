@@ -40,14 +40,19 @@ def obstacle_classes(num_classes: int, free_classes) -> np.ndarray:
     return np.array([c for c in range(1, num_classes) if c not in free], dtype=np.int64)
 
 
-def ring_of(occupancy: np.ndarray) -> np.ndarray:
-    """int [X, Y]: the ring index of each column (distance to the nearest observed obstacle
-    column; columns with obstacles above the ground layer count as observed obstacles)."""
+def seen_distance(occupancy: np.ndarray) -> np.ndarray:
+    """float [X, Y]: each column's distance (voxels, in the plane) to the nearest column where
+    `occupancy` holds an obstacle above the ground layer; inf everywhere when there is none."""
     from scipy.ndimage import distance_transform_edt
 
-    seen = occupancy[:, :, 1:].any(axis=2)
-    d = distance_transform_edt(~seen) if seen.any() else np.full(seen.shape, np.inf)
-    ring = np.zeros(seen.shape, dtype=np.int64)
+    seen = np.asarray(occupancy, dtype=bool)[:, :, 1:].any(axis=2)
+    return distance_transform_edt(~seen) if seen.any() else np.full(seen.shape, np.inf)
+
+
+def ring_of(occupancy: np.ndarray) -> np.ndarray:
+    """int [X, Y]: the ring index of each column (its `seen_distance` binned by RINGS)."""
+    d = seen_distance(occupancy)
+    ring = np.zeros(d.shape, dtype=np.int64)
     for k, (lo, _) in enumerate(RINGS):
         ring[d >= lo] = k
     return ring
@@ -55,8 +60,9 @@ def ring_of(occupancy: np.ndarray) -> np.ndarray:
 
 @torch.no_grad()
 def threshold_table(model, dataset, free_classes, thresholds=THRESHOLDS, progress: bool = True) -> list[dict]:
-    """[{threshold, ring, precision, recall, f05, iou, predicted_fraction}] over the labelled
-    frames: ring None for all added voxels, else the index into RINGS."""
+    """[{threshold, ring, precision, recall, f05, iou, predicted_fraction, tp, fp, fn}] over the
+    labelled frames: ring None for all added voxels, else the index into RINGS; tp / fp / fn count
+    the added voxels that are obstacles, those that are not, and the hidden obstacles not added."""
     free = np.asarray(sorted(free_classes), dtype=np.int64)
     th = np.asarray(thresholds, dtype=np.float64)
     n_rings = len(RINGS) + 1                      # the last slot: all rings
@@ -96,7 +102,7 @@ def _scores(t, ring, tp, fp, fn, voxels) -> dict:
     f05 = 1.25 * prec * rec / (0.25 * prec + rec) if prec + rec else 0.0
     iou = tp / (tp + fp + fn) if tp + fp + fn else 0.0
     return {"threshold": t, "ring": ring, "precision": prec, "recall": rec, "f05": f05, "iou": iou,
-            "predicted_fraction": (tp + fp) / voxels if voxels else 0.0}
+            "predicted_fraction": (tp + fp) / voxels if voxels else 0.0, "tp": int(tp), "fp": int(fp), "fn": int(fn)}
 
 
 def choose_threshold(rows: list[dict], criterion: str = "precision", min_precision: float = MIN_PRECISION) -> dict:

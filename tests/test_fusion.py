@@ -238,6 +238,10 @@ def test_threshold_table_scores_added_voxels_by_threshold_and_ring():
     assert by[(None, 0.6)]["precision"] == pytest.approx(6 / 14) and by[(None, 0.6)]["recall"] == pytest.approx(1.0)
     # the seen column (ring 0) holds no hidden voxel; the false column x=3 lies 1 voxel from it
     assert by[(0, 0.6)]["recall"] == 0.0
+    # the counts behind the ratios (experiments/ring_counts.py prints them)
+    n = len(frames)
+    assert (by[(None, 0.6)]["tp"], by[(None, 0.6)]["fp"], by[(None, 0.6)]["fn"]) == (6 * n, 8 * n, 0)
+    assert sum(by[(r, 0.6)]["fp"] for r in range(5)) == by[(None, 0.6)]["fp"]
     assert choose_threshold(rows)["threshold"] == 0.8
 
 

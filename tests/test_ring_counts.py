@@ -2,22 +2,17 @@
 import importlib.util
 from pathlib import Path
 
-import numpy as np
-
 spec = importlib.util.spec_from_file_location(
     "ring_counts", Path(__file__).resolve().parents[1] / "experiments" / "ring_counts.py")
 ring_counts = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(ring_counts)
 
 
-def test_added_voxels_are_counted_right_and_wrong_in_their_columns_ring():
-    added = np.zeros((3, 2, 2), bool)
-    truth = np.zeros_like(added)
-    ring = np.array([[0, 1], [2, 4], [4, 0]])
-    added[0, 0, :] = True                # ring 0: one right, one wrong
-    truth[0, 0, 0] = True
-    added[1, 1, 1] = truth[1, 1, 1] = True   # ring 4: right
-    added[2, 0, 0] = True                # ring 4: wrong
-    truth[0, 1, :] = True                # not added: counted nowhere
-    right, wrong = ring_counts.count_by_ring(added, truth, ring)
-    assert right.tolist() == [1, 0, 0, 0, 1] and wrong.tolist() == [1, 0, 0, 0, 1]
+def test_the_table_gives_each_rings_counts_and_shares():
+    rows = [{"threshold": 0.7, "ring": 1, "tp": 1, "fp": 3, "precision": 0.25},
+            {"threshold": 0.7, "ring": 0, "tp": 3, "fp": 1, "precision": 0.75},
+            {"threshold": 0.7, "ring": None, "tp": 4, "fp": 4, "precision": 0.5}]
+    lines = ring_counts.format_counts(rows).splitlines()
+    assert lines[1].split() == ["0-1", "3", "1", "0.7500", "0.750", "0.250"]
+    assert lines[2].split() == ["1-2", "1", "3", "0.2500", "0.250", "0.750"]
+    assert lines[3].split() == ["all", "4", "4", "0.5000"]

@@ -88,7 +88,7 @@ class TrialConfig:
     prediction_persistence: int = 2
     # Gated predictions only near what the module's input saw (None: off): a voxel enters only in
     # a column closer than this many voxels of the module's grid to a column where its input holds
-    # an obstacle above the ground layer (`occrwkv.fusion.ring_of`'s distance). The gate's own
+    # an obstacle above the ground layer (`occrwkv.fusion.seen_distance`). The gate's own
     # criterion, an added voxel right at least half the time, holds only there: on validation
     # frames at the shipped gate the added voxels are right 58 % of the time in the seen columns,
     # 50 % one voxel out, 37 % 2-4 voxels out, 29 % and 19 % farther

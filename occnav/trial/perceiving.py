@@ -84,15 +84,12 @@ def likely(completion, floor: float, threshold: float, free_classes=(), p_obstac
 
 def near_seen(labels: np.ndarray, occupancy: np.ndarray, max_voxels: float) -> np.ndarray:
     """`labels` with every column at `max_voxels` or more (of the grid, in the plane) from the
-    nearest column where `occupancy` holds an obstacle above the ground layer emptied (the
-    distance of `occrwkv.fusion.ring_of`)."""
-    from scipy.ndimage import distance_transform_edt
+    nearest column where `occupancy` holds an obstacle above the ground layer emptied
+    (`occrwkv.fusion.seen_distance`, the rings' distance)."""
+    from occrwkv.fusion import seen_distance  # imports torch: only for a gated module
 
-    seen = np.asarray(occupancy, dtype=bool)[:, :, 1:].any(axis=2)
-    if not seen.any():
-        return np.zeros_like(labels)
     out = labels.copy()
-    out[distance_transform_edt(~seen) >= max_voxels] = 0
+    out[seen_distance(occupancy) >= max_voxels] = 0
     return out
 
 
