@@ -253,35 +253,48 @@ def plan(req: PlanRequest, grid: InflatedGrid | None = None) -> PlanResult:
         deadline_hit=s.deadline_hit, risk_j=s.risk(w))
 
 
-def remaining_path(result: PlanResult, from_time_s: float) -> np.ndarray:
+def remaining_path(result: PlanResult, from_time_s: float, until_time_s: float | None = None) -> np.ndarray:
     """[M, 3] waypoints of `result` after `from_time_s`: the interpolated point there, then
-    the later waypoints (one point once the path's time is over)."""
+    the later waypoints (one point once the path's time is over); with `until_time_s`, only up
+    to the interpolated point at that time."""
     w, t = result.waypoints, result.times_s
-    if from_time_s <= 0 or len(w) < 2:
+    if len(w) < 2:
+        return w
+    if until_time_s is not None and until_time_s < t[-1]:
+        k = int(np.searchsorted(t, until_time_s, side="right")) - 1
+        w, t = np.vstack([w[:k + 1], _point_at(w, t, k, until_time_s)]), np.append(t[:k + 1], until_time_s)
+    if from_time_s <= 0:
         return w
     if from_time_s >= t[-1]:
         return w[-1:]
     k = int(np.searchsorted(t, from_time_s, side="right")) - 1
-    f = (from_time_s - t[k]) / max(t[k + 1] - t[k], 1e-12)
-    here = w[k] + f * (w[k + 1] - w[k])
-    return np.vstack([here, w[k + 1:]])
+    return np.vstack([_point_at(w, t, k, from_time_s), w[k + 1:]])
 
 
-def path_is_valid(result: PlanResult, request_or_grid, from_time_s: float = 0.0) -> bool:
-    """Is the part of `result` after `from_time_s` still collision-free on this map?"""
+def _point_at(w: np.ndarray, t: np.ndarray, k: int, time_s: float) -> np.ndarray:
+    f = (time_s - t[k]) / max(t[k + 1] - t[k], 1e-12)
+    return w[k] + f * (w[k + 1] - w[k])
+
+
+def path_is_valid(result: PlanResult, request_or_grid, from_time_s: float = 0.0,
+                  until_time_s: float | None = None) -> bool:
+    """Is the part of `result` after `from_time_s` (and before `until_time_s`, if given) still
+    collision-free on this map?"""
     if not result.success:
         return False
     g = request_or_grid if isinstance(request_or_grid, InflatedGrid) else InflatedGrid.from_request(request_or_grid)
-    w = remaining_path(result, from_time_s)
+    w = remaining_path(result, from_time_s, until_time_s)
     if len(w) == 1:
         return bool(g.is_valid(w)[0])
     return bool(g.path_valid(w).all())
 
 
-def first_invalid_segment(result: PlanResult, grid: InflatedGrid, from_time_s: float = 0.0):
-    """(index, from xyz, to xyz) of the first segment of the rest of `result` that is no longer
-    valid on `grid`, or None: what a replanning log says about an invalidated path."""
-    w = remaining_path(result, from_time_s)
+def first_invalid_segment(result: PlanResult, grid: InflatedGrid, from_time_s: float = 0.0,
+                          until_time_s: float | None = None):
+    """(index, from xyz, to xyz) of the first segment of the rest of `result` (up to
+    `until_time_s`, if given) that is no longer valid on `grid`, or None: what a replanning log
+    says about an invalidated path."""
+    w = remaining_path(result, from_time_s, until_time_s)
     if len(w) < 2:
         return None if grid.is_valid(w)[0] else (0, w[0], w[0])
     bad = np.flatnonzero(~grid.path_valid(w))

@@ -94,6 +94,14 @@ class TrialConfig:
     # 50 % one voxel out, 37 % 2-4 voxels out, 29 % and 19 % farther
     # (docs/results/fusion_occrwkv_s16.txt), and false obstacles cost energy
     prediction_near_seen_voxels: float | None = None
+    # A tracked path's far blocks by gated predictions alone (None: off): the map's predicted
+    # voxels invalidate the path only within this many seconds ahead on the path's own clock; the
+    # observed voxels still invalidate it anywhere. A network's far voxels are re-predicted every
+    # cycle and move as they are: in the stall of rule 16 (forest:1300030, seed 2) 45 of the 71
+    # invalidations were by 1-3 predicted voxels 6-18 m ahead, each forcing a new route, and the
+    # robot turned back and forth for 40 s. A block met later still costs a replan then; farther
+    # ones weigh in the periodic replans, which replace the path if that saves energy
+    prediction_invalidate_within_s: float | None = None
     # A price on likely obstacles (occnav/trial/replanning.py, planners/risk.py): a network's voxel
     # whose p(obstacle) reaches this floor but not the gate (in `prediction_persistence`
     # consecutive cycles, like the gate's; it then stays until the scans observe it) blocks nothing,
@@ -186,6 +194,9 @@ class TrialConfig:
         n = self.prediction_near_seen_voxels
         if n is not None and not n > 0:
             raise ConfigError(None, "trial.prediction_near_seen_voxels", f"must be > 0 or null (off), got {n!r}")
+        h = self.prediction_invalidate_within_s
+        if h is not None and not h > 0:
+            raise ConfigError(None, "trial.prediction_invalidate_within_s", f"must be > 0 or null (off), got {h!r}")
         if not 1 <= self.prediction_persistence <= 255:
             raise ConfigError(None, "trial.prediction_persistence", f"must be in 1..255, got {self.prediction_persistence!r}")
         if self.unknown_policy not in ("optimistic", "pessimistic"):

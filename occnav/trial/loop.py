@@ -92,7 +92,7 @@ def simulate(world, perception="none", seed: int = 0, config: TrialConfig = Tria
                       yaw=math.atan2(goal[1] - start[1], goal[0] - start[0]), max_lag_m=cfg.track_max_lag_m)
         sensing = Sensing(spec, cfg, np.random.default_rng(seed), client, built.body_class, robot.body_id)
         perceiving = Perceiving(module, cfg, goal)
-        replanner = Replanner(cfg, robot_cfg, sensing.map, goal, seed, log)
+        replanner = Replanner(cfg, robot_cfg, sensing.map, goal, seed, log, gated=perceiving.threshold > 0)
         status, error, traj, frames, next_frame = "timeout", None, [], [], 0.0
         for _ in range(int(math.ceil(cfg.time_limit_s / cfg.control_dt_s - 1e-9))):
             t = robot.state.time_s

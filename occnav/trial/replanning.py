@@ -11,6 +11,10 @@
   a start inside the inflated margin plans from the nearest valid point (escape).
 - Stall recovery (`occnav.trial.stall`): after `stall_recovery_s` without getting closer to the
   goal, plans price driving like flying until the robot has landed closer.
+- Far blocks by predictions (`TrialConfig.prediction_invalidate_within_s`, gated modules, off by
+  default): the tracked path is invalidated by the completed map only within that many seconds
+  ahead, and by the observed map anywhere; a prediction farther on is weighed by the periodic
+  replans' keep-or-replace rule instead of forcing a new route each time it moves.
 - Fallback: when the completed map has no path but the observed map (no predictions) has one,
   the robot follows that path, validated against the observed map only, so that new predictions
   do not invalidate it each cycle; the completed map is tried again every `fallback_retry_s`.
@@ -68,8 +72,10 @@ class _PlannerMap:
 
 
 class Replanner:
-    def __init__(self, cfg, robot_cfg, vmap, goal, seed: int, log=None):
+    def __init__(self, cfg, robot_cfg, vmap, goal, seed: int, log=None, gated: bool = False):
         self.cfg, self.robot_cfg, self.map, self.log = cfg, robot_cfg, vmap, log
+        # for a module with a confidence gate only: the oracle's far voxels do not move
+        self.horizon_s = cfg.prediction_invalidate_within_s if gated else None
         self.goal = tuple(float(v) for v in goal)
         self.seed = int(seed)
         self.base_costs, self.limits = robot_cfg.planner_costs(), robot_cfg.planner_limits()
@@ -207,13 +213,17 @@ class Replanner:
             fresh = self._refresh(self.completed, s.position, mode)
             if self.on_fallback:
                 fresh = self._refresh(self.observed, s.position, mode)
+            elif self.horizon_s is not None:
+                fresh = self._refresh(self.observed, s.position, mode) or fresh
             self.map_dirty = False
             self.inflate_wall_s += time.perf_counter() - t0
         periodic = t >= self.next_plan_s - EPS_S
         need = periodic or (self.path is not None and robot.controller.path_done)
         invalid = False
-        if self.path is not None and fresh and self.pending is None and not robot.controller.path_done:
-            invalid = not path_is_valid(self.path, self._basis().inflated, robot.controller.path_elapsed_s)
+        # with a horizon, a block the robot has come near on an unchanged map counts at the periodic plan
+        check = fresh or (periodic and self.horizon_s is not None)
+        if self.path is not None and check and self.pending is None and not robot.controller.path_done:
+            invalid = not self._still_valid(robot.controller.path_elapsed_s)
             need = need or invalid
             if invalid and self.log is not None:
                 self._log_invalid(t, robot.controller.path_elapsed_s)
@@ -261,12 +271,20 @@ class Replanner:
         self.plan_failures += 1
         self.failures += 1
         self.next_plan_s = t + self.cfg.retry_s
-        if self.path is None or not path_is_valid(self.path, self._basis().inflated, robot.controller.path_elapsed_s):
+        if self.path is None or not self._still_valid(robot.controller.path_elapsed_s):
             self.path = None
             self._hold(robot)
         if self.failures >= self.cfg.max_planning_failures:
             return res.message
         return None
+
+    def _still_valid(self, along: float) -> bool:
+        """Is the tracked path, after `along` s, still clear of what invalidates it: its map's
+        obstacles, or with a horizon the observed ones anywhere and the predicted ones near."""
+        if self.on_fallback or self.horizon_s is None:
+            return path_is_valid(self.path, self._basis().inflated, along)
+        return (path_is_valid(self.path, self.completed.inflated, along, along + self.horizon_s)
+                and path_is_valid(self.path, self.observed.inflated, along))
 
     def _plan_on(self, pm: _PlannerMap, s, mode: str) -> PlanResult:
         res = _plan_with_escape(lambda pos, m: self.request(pos, m, pm.kind), pm.inflated,
@@ -310,8 +328,12 @@ class Replanner:
 
     # ---- logging (debugging only) -----------------------------------------------------
     def _log_invalid(self, t: float, along: float) -> None:
-        inflated = self._basis().inflated
-        bad = first_invalid_segment(self.path, inflated, along)
+        inflated, until = self._basis().inflated, None
+        if not self.on_fallback and self.horizon_s is not None:
+            until = along + self.horizon_s
+            if path_is_valid(self.path, inflated, along, until):   # blocked beyond: by observed voxels
+                inflated, until = self.observed.inflated, None
+        bad = first_invalid_segment(self.path, inflated, along, until)
         if bad is not None:
             k, a, b = bad
             pts = inflated.segment_points(a, b)
@@ -327,7 +349,7 @@ class Replanner:
             else:
                 z, h = c[2] - 0.5 * v, (math.ceil(self.robot_cfg.height_m / v - 1e-9) + 1) * v
             n_obs, n_pred = self.map.obstacles_near((c[0], c[1], z), reach, h)
-            if self.on_fallback:   # the observed-only map this path is checked on has no predictions
+            if inflated is self.observed.inflated:   # the observed-only map has no predictions
                 n_pred = 0
             what = f"{n_obs} observed, {n_pred} predicted voxels" if n_obs + n_pred else "the map's fenced edge"
             self.log(f"  invalid at t={t:.2f}: segment {k}: {np.round(a, 2).tolist()} -> {np.round(b, 2).tolist()} "
