@@ -158,6 +158,28 @@ def test_replanning_helpers_and_failures():
     assert not none.success and "no path" in none.message
 
 
+def test_a_time_window_checks_only_that_part_of_the_path():
+    from planners import first_invalid_segment, remaining_path
+
+    req = request(empty(), (1.0, 5.0, 0.0), (9.0, 5.0, 0.0))
+    r = plan(req)
+    assert r.success and not any(m in AIR for m in r.modes)
+    blocked = empty()
+    blocked[cells(7.0, 7.6), :, :] = OCCUPIED                 # a wall across the path, 6 m on
+    wall = InflatedGrid.from_request(request(blocked, req.start, req.goal))
+    # when the robot is at x = 5.5 m, short of the wall's inflated reach
+    assert np.all(np.diff(r.waypoints[:, 0]) > 0)
+    t_near = float(np.interp(5.5, r.waypoints[:, 0], r.times_s))
+    assert path_is_valid(r, wall, 0.0, t_near)                # the wall lies beyond the window
+    assert not path_is_valid(r, wall, 0.0, t_near + 3.0)      # ... and inside a longer one
+    assert not path_is_valid(r, wall, 0.0)                    # no window: the whole rest
+    assert first_invalid_segment(r, wall, 0.0, t_near) is None
+    assert first_invalid_segment(r, wall, 0.0, t_near + 3.0) is not None
+    part = remaining_path(r, 1.0, 2.0)
+    assert part[0] == pytest.approx(remaining_path(r, 1.0)[0])
+    assert part[-1] == pytest.approx(remaining_path(r, 2.0)[0])  # it ends where the robot is at 2 s
+
+
 def test_optimising_planner_without_a_solution_falls_back_to_rrtconnect():
     g = wall_x(empty(), 5.0, 1.0)
     req = request(g, (1.0, 5.0, 0.0), (9.0, 5.0, 0.0), planner="rrtstar", max_iterations=1)

@@ -225,8 +225,8 @@ class Replanner:
         if self.path is not None and check and self.pending is None and not robot.controller.path_done:
             invalid = not self._still_valid(robot.controller.path_elapsed_s)
             need = need or invalid
-            if invalid and self.log is not None:
-                self._log_invalid(t, robot.controller.path_elapsed_s)
+            if self.log is not None and (invalid or self.horizon_s is not None):
+                self._log_invalid(t, robot.controller.path_elapsed_s, kept=not invalid)
         if not need or self.pending is not None:
             return None
         return self._replan(t, robot, s, mode, periodic, invalid)
@@ -327,9 +327,11 @@ class Replanner:
         robot.set_path(PlanResult(success=True, waypoints=pos[None, :], times_s=np.zeros(1), modes=[]))
 
     # ---- logging (debugging only) -----------------------------------------------------
-    def _log_invalid(self, t: float, along: float) -> None:
+    def _log_invalid(self, t: float, along: float, kept: bool = False) -> None:
+        """What blocks the tracked path; `kept`: a path the horizon keeps, blocked (if at all)
+        only by predictions beyond it."""
         inflated, until = self._basis().inflated, None
-        if not self.on_fallback and self.horizon_s is not None:
+        if not kept and not self.on_fallback and self.horizon_s is not None:
             until = along + self.horizon_s
             if path_is_valid(self.path, inflated, along, until):   # blocked beyond: by observed voxels
                 inflated, until = self.observed.inflated, None
@@ -352,7 +354,7 @@ class Replanner:
             if inflated is self.observed.inflated:   # the observed-only map has no predictions
                 n_pred = 0
             what = f"{n_obs} observed, {n_pred} predicted voxels" if n_obs + n_pred else "the map's fenced edge"
-            self.log(f"  invalid at t={t:.2f}: segment {k}: {np.round(a, 2).tolist()} -> {np.round(b, 2).tolist()} "
+            self.log(f"  {'kept (beyond the horizon)' if kept else 'invalid'} at t={t:.2f}: segment {k}: {np.round(a, 2).tolist()} -> {np.round(b, 2).tolist()} "
                      f"first blocked at {np.round(q, 2).tolist()} by {what}")
 
     def _log_plan(self, t, s, periodic, invalid, res, on_fallback, along, from_cautious=False) -> None:
