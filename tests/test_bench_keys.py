@@ -1,6 +1,8 @@
 """A task's key changes with what its row depends on, so that `--resume` never keeps stale rows."""
 import shutil
 
+import pytest
+
 from occnav.bench import config_hash, module_fingerprint
 from occnav.perception import REGISTRY
 from occnav.trial import TrialConfig
@@ -97,12 +99,14 @@ def test_the_likely_obstacle_price_is_in_a_network_modules_key_only_when_on():
     assert config_hash(ahead, None, None) == config_hash(off, None, None)
 
 
-def test_the_near_seen_filter_is_in_a_network_modules_key_only_when_on():
+@pytest.mark.parametrize("field, on, other", [("prediction_near_seen_voxels", 2.0, 3.0),        # session 20
+                                               ("prediction_invalidate_within_s", 5.0, 3.0)])   # session 21
+def test_a_gated_module_filter_is_in_a_network_modules_key_only_when_on(field, on, other):
     import dataclasses
 
     fp = module_fingerprint("occrwkv", None)
     off = TrialConfig()
-    on = dataclasses.replace(off, prediction_near_seen_voxels=2.0)
-    assert config_hash(on, None, fp) != config_hash(off, None, fp)
-    assert config_hash(on, None, fp) != config_hash(dataclasses.replace(on, prediction_near_seen_voxels=3.0), None, fp)
-    assert config_hash(on, None, None) == config_hash(off, None, None)   # none and the oracles: unchanged
+    set_on = dataclasses.replace(off, **{field: on})
+    assert config_hash(set_on, None, fp) != config_hash(off, None, fp)
+    assert config_hash(set_on, None, fp) != config_hash(dataclasses.replace(off, **{field: other}), None, fp)
+    assert config_hash(set_on, None, None) == config_hash(off, None, None)   # none and the oracles: unchanged
