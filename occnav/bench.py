@@ -316,6 +316,9 @@ def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None
     if trial["prediction_near_seen_voxels"] is None or module is None:
         # added later (session 20), off = as before; only a gated module's guesses are filtered
         del trial["prediction_near_seen_voxels"]
+    if trial["prediction_near_seen_class_voxels"] is None or module is None:
+        # added later (session 21), off = as before
+        del trial["prediction_near_seen_class_voxels"]
     if trial["prediction_invalidate_within_s"] is None or module is None:
         # added later (session 21), off = as before; only a gated module's far blocks are left
         del trial["prediction_invalidate_within_s"]

@@ -127,3 +127,57 @@ def ring_label(ring: int | None) -> str:
         return "all"
     lo, hi = RINGS[ring]
     return f"{lo}+" if hi is None else f"{lo}-{hi}"
+
+
+@torch.no_grad()
+def class_ring_table(model, dataset, free_classes, threshold: float, progress: bool = True) -> list[dict]:
+    """[{class, ring, tp, fp, precision}]: the voxels added at `threshold` (as `threshold_table`
+    counts them), split by the obstacle class the gate gives each (the most likely of the
+    obstacle classes, as `occnav.trial.perceiving.gate` labels it) and by ring; only the
+    (class, ring) cells that hold any."""
+    free = np.asarray(sorted(free_classes), dtype=np.int64)
+    tp = fp = None
+    for i in tqdm(range(len(dataset)), desc="classes", disable=not progress, leave=False):
+        item = dataset.load(i)
+        if not item["has_label"]:
+            continue
+        _, probs = model.predict(item["points"], item["occupancy"], with_probs=True)
+        probs = np.asarray(probs)
+        if tp is None:
+            tp, fp = (np.zeros((probs.shape[0], len(RINGS)), dtype=np.int64) for _ in range(2))
+        gt = item["label"]
+        hidden = ~item["occupancy"] & (gt != 255)
+        hidden[:, :, 0] = False
+        truth = (gt > 0) & ~np.isin(gt, free) & hidden
+        added = (obstacle_probability(probs, free) >= threshold) & hidden
+        ids = obstacle_classes(probs.shape[0], free)
+        cls = ids[np.argmax(probs[ids][:, added], axis=0)]
+        ring = np.broadcast_to(ring_of(item["occupancy"])[:, :, None], gt.shape)[added]
+        right = truth[added]
+        np.add.at(tp, (cls[right], ring[right]), 1)
+        np.add.at(fp, (cls[~right], ring[~right]), 1)
+    rows = []
+    for c, r in zip(*np.nonzero((tp + fp) if tp is not None else np.zeros((0, 0)))):
+        n = int(tp[c, r] + fp[c, r])
+        rows.append({"class": int(c), "ring": int(r), "tp": int(tp[c, r]), "fp": int(fp[c, r]),
+                     "precision": tp[c, r] / n})
+    return rows
+
+
+def class_ring_limits(rows: list[dict], min_precision: float = MIN_PRECISION, min_voxels: int = 100) -> dict[int, float]:
+    """{class: voxels}: for each class in `class_ring_table`'s rows, the distance (voxels, the
+    rings' upper edge) out to which its added voxels meet the gate's criterion ring by ring
+    from the seen columns outwards, stopping at the first ring below `min_precision` or with
+    fewer than `min_voxels` added voxels (too few to judge); 0 where ring 0 already fails. A
+    class whose every ring passes has no limit (inf)."""
+    by = {(r["class"], r["ring"]): r for r in rows}
+    limits = {}
+    for c in sorted({r["class"] for r in rows}):
+        limit = 0.0
+        for k, (_, hi) in enumerate(RINGS):
+            cell = by.get((c, k))
+            if cell is None or cell["tp"] + cell["fp"] < min_voxels or cell["precision"] < min_precision:
+                break
+            limit = float("inf") if hi is None else float(hi)
+        limits[c] = limit
+    return limits

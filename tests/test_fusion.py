@@ -245,6 +245,27 @@ def test_threshold_table_scores_added_voxels_by_threshold_and_ring():
     assert choose_threshold(rows)["threshold"] == 0.8
 
 
+def test_the_class_ring_table_splits_the_same_counts_and_gives_each_class_its_limit():
+    from occnav.mapping import GROUND_CLASSES
+    from occrwkv.fusion import class_ring_limits, class_ring_table, threshold_table
+
+    frames = _Frames()
+    rows = class_ring_table(_Model(frames), frames, GROUND_CLASSES, 0.6, progress=False)
+    (total,) = [r for r in threshold_table(_Model(frames), frames, GROUND_CLASSES, thresholds=(0.6,), progress=False)
+                if r["ring"] is None]
+    assert {r["class"] for r in rows} == {CLASS_ID["building"]}
+    assert sum(r["tp"] for r in rows) == total["tp"] and sum(r["fp"] for r in rows) == total["fp"]
+    cells = [{"class": 1, "ring": 0, "tp": 60, "fp": 40, "precision": 0.6},
+             {"class": 1, "ring": 1, "tp": 55, "fp": 45, "precision": 0.55},
+             {"class": 1, "ring": 2, "tp": 40, "fp": 60, "precision": 0.4},
+             {"class": 1, "ring": 3, "tp": 90, "fp": 10, "precision": 0.9},     # past a failing ring: not reached
+             {"class": 2, "ring": 0, "tp": 30, "fp": 70, "precision": 0.3},
+             {"class": 3, "ring": 0, "tp": 9, "fp": 1, "precision": 0.9}]       # too few to judge
+    assert class_ring_limits(cells) == {1: 2.0, 2: 0.0, 3: 0.0}
+    every = [{"class": 4, "ring": k, "tp": 80, "fp": 20, "precision": 0.8} for k in range(5)]
+    assert class_ring_limits(every) == {4: float("inf")}
+
+
 class FlickeringWall(HallucinatedWall):
     """The same wall, sure of it (p = 1) but only on every other call: a gated module."""
 
@@ -292,6 +313,26 @@ def test_near_seen_keeps_only_the_columns_close_to_what_the_input_saw():
     assert kept[5, 5] and kept[6, 5] and kept[6, 6] and kept[4, 4]     # distance 0, 1, 1.41
     assert not kept[7, 5] and not kept[0, 11] and kept.sum() == 9      # distance 2 and beyond: out
     assert not near_seen(labels, np.zeros_like(occ), 2).any()          # nothing seen: nothing added
+
+
+def test_near_seen_by_class_gives_each_class_its_own_distance():
+    from occnav.trial.perceiving import near_seen
+    occ = np.zeros((12, 12, 4), bool)
+    occ[5, 5, 2] = True
+    labels = np.zeros((12, 12, 4), np.uint8)
+    labels[:, :, 1] = CLASS_ID["car"]
+    labels[:, :, 2] = CLASS_ID["vegetation"]
+    labels[:, :, 3] = CLASS_ID["building"]
+    out = near_seen(labels, occ, 2, {CLASS_ID["car"]: 4, CLASS_ID["vegetation"]: 1})
+    car, veg, bld = (out[:, :, k] > 0 for k in (1, 2, 3))
+    assert car[8, 5] and car[7, 7] and not car[9, 5]        # distance 3 and 2.83 in, 4 out
+    assert veg[5, 5] and veg.sum() == 1                     # only the seen column
+    assert bld.sum() == 9                                   # the others: max_voxels (2), as before
+    assert np.array_equal(near_seen(labels, occ, None, {CLASS_ID["vegetation"]: 1})[:, :, 1], labels[:, :, 1])
+    with pytest.raises(Exception, match="trial.prediction_near_seen_class_voxels"):
+        TrialConfig.from_dict({"prediction_near_seen_class_voxels": {"road": 2}}, "x.yaml")
+    with pytest.raises(Exception, match="trial.prediction_near_seen_class_voxels"):
+        TrialConfig.from_dict({"prediction_near_seen_class_voxels": {"car": -1}}, "x.yaml")
 
 
 class SureFarWall(FlickeringWall):

@@ -94,6 +94,13 @@ class TrialConfig:
     # 50 % one voxel out, 37 % 2-4 voxels out, 29 % and 19 % farther
     # (docs/results/fusion_occrwkv_s16.txt), and false obstacles cost energy
     prediction_near_seen_voxels: float | None = None
+    # ... and per class (None: off): {class name: voxels} for the gated voxels of that class (the
+    # most likely obstacle class, as the gate labels it); the other classes take
+    # `prediction_near_seen_voxels` (or no limit). The gate's criterion cell by cell: the
+    # distance out to which a class's added voxels are right at least half the time ring by ring
+    # (`experiments/ring_counts.py --by-class`): cars' hidden sides are right 54-59 % of the time out
+    # to 8 voxels, vegetation's only in the seen columns (57 %, then 46 %)
+    prediction_near_seen_class_voxels: dict[str, float] | None = None
     # A tracked path's far blocks by gated predictions alone (None: off): the map's predicted
     # voxels invalidate the path only within this many seconds ahead on the path's own clock; the
     # observed voxels still invalidate it anywhere. A network's far voxels are re-predicted every
@@ -194,6 +201,15 @@ class TrialConfig:
         n = self.prediction_near_seen_voxels
         if n is not None and not n > 0:
             raise ConfigError(None, "trial.prediction_near_seen_voxels", f"must be > 0 or null (off), got {n!r}")
+        per = self.prediction_near_seen_class_voxels
+        if per is not None:
+            from occrwkv.data.labels import CLASS_ID, DRIVABLE_CLASSES
+            for name, v in per.items():
+                if name not in CLASS_ID or CLASS_ID[name] == 0 or CLASS_ID[name] in DRIVABLE_CLASSES:
+                    raise ConfigError(None, "trial.prediction_near_seen_class_voxels",
+                                      f"{name!r} is not an obstacle class (one of car, building, vegetation, ...)")
+                if not (isinstance(v, (int, float)) and v >= 0):
+                    raise ConfigError(None, "trial.prediction_near_seen_class_voxels", f"{name}: must be >= 0, got {v!r}")
         h = self.prediction_invalidate_within_s
         if h is not None and not h > 0:
             raise ConfigError(None, "trial.prediction_invalidate_within_s", f"must be > 0 or null (off), got {h!r}")

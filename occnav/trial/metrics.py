@@ -102,6 +102,8 @@ def trial_row(*, world, spec, module_name, seed, cfg, status, error, state, traj
         "perception_calls": len(perc_lat),
         "prediction_min_confidence": perceiving.threshold,
         "prediction_near_seen_voxels": perceiving.near_seen_voxels,
+        "prediction_near_seen_class_voxels": (None if perceiving.near_seen_class_voxels is None
+                                              else dict(cfg.prediction_near_seen_class_voxels)),
         "prediction_invalidate_within_s": replanner.horizon_s,
         # likely-obstacle pricing (perceiving.likely_floor None: off): its floor, weight and the
         # adopted plans that came from the cautious map

@@ -14,7 +14,7 @@ map only through these rules, so that a wrong prediction can slow a trial but ne
   each time it returns;
 - near what was seen (off by default): with `TrialConfig.prediction_near_seen_voxels`, a gated
   voxel enters only in a column that close to one where the module's input holds an obstacle
-  (`near_seen`);
+  (`near_seen`); with `prediction_near_seen_class_voxels`, each class at its own distance;
 - observed wins: predictions fill only voxels the robot has never observed (`MapConfig`),
   so a voxel seen free stays free;
 - the robot's own column and the goal's are never covered (`prediction_clear_radius_m`);
@@ -82,14 +82,23 @@ def likely(completion, floor: float, threshold: float, free_classes=(), p_obstac
     return np.where((p >= floor) & (p < threshold), p, 0.0).astype(np.float32)
 
 
-def near_seen(labels: np.ndarray, occupancy: np.ndarray, max_voxels: float) -> np.ndarray:
-    """`labels` with every column at `max_voxels` or more (of the grid, in the plane) from the
-    nearest column where `occupancy` holds an obstacle above the ground layer emptied
-    (`occrwkv.fusion.seen_distance`, the rings' distance)."""
+def near_seen(labels: np.ndarray, occupancy: np.ndarray, max_voxels: float | None,
+              per_class: dict[int, float] | None = None) -> np.ndarray:
+    """`labels` with every voxel in a column at its limit or more (voxels of the grid, in the
+    plane) from the nearest column where `occupancy` holds an obstacle above the ground layer
+    emptied (`occrwkv.fusion.seen_distance`, the rings' distance). The limit: `per_class[label]`
+    for the classes it holds, else `max_voxels` (None: no limit)."""
     from occrwkv.fusion import seen_distance  # imports torch: only for a gated module
 
+    d = seen_distance(occupancy)
     out = labels.copy()
-    out[seen_distance(occupancy) >= max_voxels] = 0
+    if not per_class:
+        out[d >= max_voxels] = 0
+        return out
+    limit = np.full(256, np.inf if max_voxels is None else float(max_voxels))
+    for c, v in per_class.items():
+        limit[int(c)] = float(v)
+    out[d[:, :, None] >= limit[labels]] = 0
     return out
 
 
@@ -110,6 +119,11 @@ class Perceiving:
         self.clear_max_p = cfg.clear_landings_max_p if gating else None
         # for a module with a confidence gate only: the oracle's labels are not guesses
         self.near_seen_voxels = cfg.prediction_near_seen_voxels if self.threshold > 0 else None
+        per = cfg.prediction_near_seen_class_voxels if self.threshold > 0 else None
+        if per is not None:
+            from occrwkv.data.labels import CLASS_ID
+            per = {CLASS_ID[name]: float(v) for name, v in per.items()}
+        self.near_seen_class_voxels = per
         if gating:
             module.with_probs = True   # the gate needs the softmax the map alone would skip
         if hasattr(module, "with_labels"):  # set each trial: a worker reuses its modules
@@ -134,8 +148,8 @@ class Perceiving:
             needs_p = self.likely_floor is not None or self.clear_max_p is not None
             p = obstacle_p(completion, free) if needs_p else None
             labels = gate(completion, self.threshold, free, p)
-            if self.near_seen_voxels is not None:
-                labels = near_seen(labels, occupancy, self.near_seen_voxels)
+            if self.near_seen_voxels is not None or self.near_seen_class_voxels:
+                labels = near_seen(labels, occupancy, self.near_seen_voxels, self.near_seen_class_voxels)
             soft = None if self.likely_floor is None else likely(completion, self.likely_floor, self.threshold, free, p)
             clear = None if self.clear_max_p is None or p is None else p < self.clear_max_p
             sensing.wall_s["perception"] += time.perf_counter() - t0
