@@ -329,6 +329,13 @@ def test_near_seen_by_class_gives_each_class_its_own_distance():
     assert veg[5, 5] and veg.sum() == 1                     # only the seen column
     assert bld.sum() == 9                                   # the others: max_voxels (2), as before
     assert np.array_equal(near_seen(labels, occ, None, {CLASS_ID["vegetation"]: 1})[:, :, 1], labels[:, :, 1])
+    # null: no limit for the class (a gated module's Perceiving reads it as inf)
+    from occnav.trial.perceiving import Perceiving
+    gated = type("Gated", (), {"confidence_threshold": 0.5, "grid": None})()
+    cfg = TrialConfig.from_dict({"prediction_near_seen_class_voxels": {"vegetation": None}}, "x.yaml")
+    limits = Perceiving(gated, cfg, (0.0, 0.0, 0.0)).near_seen_class_voxels
+    assert limits == {CLASS_ID["vegetation"]: float("inf")}
+    assert np.array_equal(near_seen(labels, occ, 2, limits)[:, :, 2], labels[:, :, 2])
     with pytest.raises(Exception, match="trial.prediction_near_seen_class_voxels"):
         TrialConfig.from_dict({"prediction_near_seen_class_voxels": {"road": 2}}, "x.yaml")
     with pytest.raises(Exception, match="trial.prediction_near_seen_class_voxels"):

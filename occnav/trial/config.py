@@ -99,8 +99,8 @@ class TrialConfig:
     # `prediction_near_seen_voxels` (or no limit). The gate's criterion cell by cell: the
     # distance out to which a class's added voxels are right at least half the time ring by ring
     # (`experiments/ring_counts.py --by-class`): cars' hidden sides are right 54-59 % of the time out
-    # to 8 voxels, vegetation's only in the seen columns (57 %, then 46 %)
-    prediction_near_seen_class_voxels: dict[str, float] | None = None
+    # to 8 voxels, vegetation's only in the seen columns (57 %, then 46 %). A class given null: no limit
+    prediction_near_seen_class_voxels: dict[str, float | None] | None = None
     # A tracked path's far blocks by gated predictions alone (None: off): the map's predicted
     # voxels invalidate the path only within this many seconds ahead on the path's own clock; the
     # observed voxels still invalidate it anywhere. A network's far voxels are re-predicted every
@@ -208,8 +208,9 @@ class TrialConfig:
                 if name not in CLASS_ID or CLASS_ID[name] == 0 or CLASS_ID[name] in DRIVABLE_CLASSES:
                     raise ConfigError(None, "trial.prediction_near_seen_class_voxels",
                                       f"{name!r} is not an obstacle class (one of car, building, vegetation, ...)")
-                if not (isinstance(v, (int, float)) and v >= 0):
-                    raise ConfigError(None, "trial.prediction_near_seen_class_voxels", f"{name}: must be >= 0, got {v!r}")
+                if not (v is None or isinstance(v, (int, float)) and v >= 0):
+                    raise ConfigError(None, "trial.prediction_near_seen_class_voxels",
+                                      f"{name}: must be >= 0 or null (no limit), got {v!r}")
         h = self.prediction_invalidate_within_s
         if h is not None and not h > 0:
             raise ConfigError(None, "trial.prediction_invalidate_within_s", f"must be > 0 or null (off), got {h!r}")

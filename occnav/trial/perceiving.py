@@ -122,7 +122,7 @@ class Perceiving:
         per = cfg.prediction_near_seen_class_voxels if self.threshold > 0 else None
         if per is not None:
             from occrwkv.data.labels import CLASS_ID
-            per = {CLASS_ID[name]: float(v) for name, v in per.items()}
+            per = {CLASS_ID[name]: float("inf") if v is None else float(v) for name, v in per.items()}
         self.near_seen_class_voxels = per
         if gating:
             module.with_probs = True   # the gate needs the softmax the map alone would skip
