@@ -74,9 +74,7 @@ def threshold_table(model, dataset, free_classes, thresholds=THRESHOLDS, progres
             continue
         _, probs = model.predict(item["points"], item["occupancy"], with_probs=True)
         gt = item["label"]
-        hidden = ~item["occupancy"] & (gt != 255)
-        hidden[:, :, 0] = False                   # the ground layer: the map drops predictions there
-        truth = (gt > 0) & ~np.isin(gt, free) & hidden
+        hidden, truth = _hidden_obstacles(item, free)
         p_obs = obstacle_probability(probs, free)
         ring = np.broadcast_to(ring_of(item["occupancy"])[:, :, None], gt.shape)
         for r in range(n_rings):
@@ -94,6 +92,15 @@ def threshold_table(model, dataset, free_classes, thresholds=THRESHOLDS, progres
             rows.append(_scores(float(t), None if r == n_rings - 1 else r, tp[r, k], fp[r, k], fn[r, k],
                                 hidden_voxels[r]))
     return rows
+
+
+def _hidden_obstacles(item: dict, free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """bool [X, Y, Z] x 2: the labelled voxels a frame's input does not hold, above the ground
+    layer (the map drops predictions there), and those of them that are obstacles."""
+    gt = item["label"]
+    hidden = ~item["occupancy"] & (gt != 255)
+    hidden[:, :, 0] = False
+    return hidden, (gt > 0) & ~np.isin(gt, free) & hidden
 
 
 def _scores(t, ring, tp, fp, fn, voxels) -> dict:
@@ -145,23 +152,18 @@ def class_ring_table(model, dataset, free_classes, threshold: float, progress: b
         probs = np.asarray(probs)
         if tp is None:
             tp, fp = (np.zeros((probs.shape[0], len(RINGS)), dtype=np.int64) for _ in range(2))
-        gt = item["label"]
-        hidden = ~item["occupancy"] & (gt != 255)
-        hidden[:, :, 0] = False
-        truth = (gt > 0) & ~np.isin(gt, free) & hidden
+        hidden, truth = _hidden_obstacles(item, free)
         added = (obstacle_probability(probs, free) >= threshold) & hidden
         ids = obstacle_classes(probs.shape[0], free)
         cls = ids[np.argmax(probs[ids][:, added], axis=0)]
-        ring = np.broadcast_to(ring_of(item["occupancy"])[:, :, None], gt.shape)[added]
+        ring = np.broadcast_to(ring_of(item["occupancy"])[:, :, None], added.shape)[added]
         right = truth[added]
         np.add.at(tp, (cls[right], ring[right]), 1)
         np.add.at(fp, (cls[~right], ring[~right]), 1)
-    rows = []
-    for c, r in zip(*np.nonzero((tp + fp) if tp is not None else np.zeros((0, 0)))):
-        n = int(tp[c, r] + fp[c, r])
-        rows.append({"class": int(c), "ring": int(r), "tp": int(tp[c, r]), "fp": int(fp[c, r]),
-                     "precision": tp[c, r] / n})
-    return rows
+    if tp is None:   # no labelled frame
+        return []
+    return [{"class": int(c), "ring": int(r), "tp": int(tp[c, r]), "fp": int(fp[c, r]),
+             "precision": tp[c, r] / (tp[c, r] + fp[c, r])} for c, r in zip(*np.nonzero(tp + fp))]
 
 
 def class_ring_limits(rows: list[dict], min_precision: float = MIN_PRECISION, min_voxels: int = 100) -> dict[int, float]:

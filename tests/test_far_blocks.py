@@ -1,5 +1,7 @@
 """`trial.prediction_invalidate_within_s`: a gated module's predicted voxels invalidate the tracked
 path only within the horizon; observed voxels anywhere; ungated modules and the default as before."""
+import re
+
 import numpy as np
 import pytest
 
@@ -67,11 +69,18 @@ def test_the_plan_log_says_which_block_the_horizon_kept_and_which_invalidated():
     assert _valid(rep)
     rep._log_invalid(0.0, 0.0, kept=True)
     assert len(lines) == 1 and lines[0].startswith("  kept (beyond the horizon) at t=0.00")
-    assert "0 observed" in lines[0] and "0 predicted" not in lines[0]
+    assert _blocked_by(lines[0])[0] == 0 and _blocked_by(lines[0])[1] > 0
     _block(vmap, 2.0, observed=True)             # now seen: it invalidates, and says by what
     assert not _valid(rep)
     rep._log_invalid(0.0, 0.0)
-    assert lines[1].startswith("  invalid at t=0.00") and "0 observed" not in lines[1]
+    assert lines[1].startswith("  invalid at t=0.00") and _blocked_by(lines[1])[0] > 0
+
+
+def _blocked_by(line: str) -> tuple[int, int]:
+    """(observed, predicted) voxel counts of a plan-log block line."""
+    m = re.search(r"by (\d+) observed, (\d+) predicted voxels", line)
+    assert m, line
+    return int(m.group(1)), int(m.group(2))
 
 
 def test_an_ungated_module_ignores_the_horizon():

@@ -99,7 +99,7 @@ class TrialConfig:
     # `prediction_near_seen_voxels` (or no limit). The gate's criterion cell by cell: the
     # distance out to which a class's added voxels are right at least half the time ring by ring
     # (`experiments/ring_counts.py --by-class`): cars' hidden sides are right 54-59 % of the time out
-    # to 8 voxels, vegetation's only in the seen columns (57 %, then 46 %). A class given null: no limit
+    # to 8 voxels, vegetation's only in the seen columns (58 %, then 46 %). A class given null: no limit
     prediction_near_seen_class_voxels: dict[str, float | None] | None = None
     # A tracked path's far blocks by gated predictions alone (None: off): the map's predicted
     # voxels invalidate the path only within this many seconds ahead on the path's own clock; the
