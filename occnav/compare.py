@@ -6,7 +6,7 @@ a fusion rule, a controller rule) needs the same trials before and after it. Row
 fail or newly succeed, how many rows changed at all (any outcome field; wall-clock fields, keys
 and the checkpoint path are not outcomes), and over the rows finished both ways the ratio of
 summed time and energy (new / base, with a paired-bootstrap 95 % interval) and the geometric mean
-of the per-row ratios. A rule that acts only in some trials (the stall recovery) should leave
+of the per-row ratios with its 95 % interval (`geomean_interval`). A rule that acts only in some trials (the stall recovery) should leave
 every other row as it was: `changed` counts them. `compare_by` splits the summaries by family or
 trial seed, `format_changed` lists the changed pairs.
 """
@@ -38,8 +38,19 @@ def _key(row: dict) -> tuple:
     return (row.get("world"), row.get("seed"), row.get("perception"))
 
 
-def _geomean(ratios: list[float]) -> float:
-    return float(math.exp(np.mean(np.log(ratios)))) if ratios else math.nan
+def geomean_interval(ratios) -> tuple[float, float, float]:
+    """(geometric mean, 95 % low, 95 % high) of per-pair ratios: exp(m +- 1.96 s / sqrt(n)) over
+    their logs, s the sample standard deviation. Why not the bootstrap of the summed ratio: a
+    geo-mean weighs every pair alike, so one long trial cannot decide it, and its interval is the
+    textbook one for a mean of logs (n of 96 or more here). NaN bounds below two pairs."""
+    logs = np.log(np.asarray(ratios, dtype=np.float64))
+    if logs.size == 0:
+        return math.nan, math.nan, math.nan
+    m = float(logs.mean())
+    if logs.size < 2:
+        return math.exp(m), math.nan, math.nan
+    half = 1.96 * float(logs.std(ddof=1)) / math.sqrt(logs.size)
+    return math.exp(m), math.exp(m - half), math.exp(m + half)
 
 
 def _summary(name: str, pairs: list[tuple[dict, dict]]) -> dict:
@@ -54,7 +65,8 @@ def _summary(name: str, pairs: list[tuple[dict, dict]]) -> dict:
     for name_, field in (("time", "movement_time_s"), ("energy", "energy_j")):
         r, lo, hi = paired_ratio([n[field] for _, n in both], [b[field] for b, _ in both])
         s[f"{name_}_ratio"], s[f"{name_}_ratio_lo"], s[f"{name_}_ratio_hi"] = r, lo, hi
-        s[f"{name_}_geomean"] = _geomean([n[field] / b[field] for b, n in both if b[field] > 0 and n[field] > 0])
+        g = geomean_interval([n[field] / b[field] for b, n in both if b[field] > 0 and n[field] > 0])
+        s[f"{name_}_geomean"], s[f"{name_}_geomean_lo"], s[f"{name_}_geomean_hi"] = g
     return s
 
 
@@ -108,6 +120,12 @@ def format_table(summary: list[dict]) -> str:
     def ci(s, name):
         return _ci(s[f"{name}_ratio"], s[f"{name}_ratio_lo"], s[f"{name}_ratio_hi"], 3)
 
+    def geo(s, name):
+        g, lo, hi = s[f"{name}_geomean"], s[f"{name}_geomean_lo"], s[f"{name}_geomean_hi"]
+        if not math.isfinite(g):
+            return "–"
+        return f"{g:.3f} [{lo:.3f}, {hi:.3f}]" if math.isfinite(lo) else f"{g:.3f}"
+
     head = ("module", "rows", "failures base -> new", "changed", "both ok", "time new/base", "energy new/base",
             "geo-mean time", "geo-mean energy")
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
@@ -115,8 +133,7 @@ def format_table(summary: list[dict]) -> str:
         lines.append("| " + " | ".join([
             s["perception"], str(s["n"]), f"{s['failures_base']} -> {s['failures_new']}", str(s["changed"]),
             str(s["n_both"]), ci(s, "time"), ci(s, "energy"),
-            f"{s['time_geomean']:.3f}" if math.isfinite(s["time_geomean"]) else "–",
-            f"{s['energy_geomean']:.3f}" if math.isfinite(s["energy_geomean"]) else "–"]) + " |")
+            geo(s, "time"), geo(s, "energy")]) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -132,6 +149,6 @@ def format_comparison(summary: list[dict], only_base=(), only_new=()) -> str:
             lines.append(f"\n{len(keys)} rows {what} (not compared): "
                          + ", ".join(f"{w}/{s}/{p}" for w, s, p in keys[:10]) + (" ..." if len(keys) > 10 else ""))
     lines.append("\nRatios over the rows both runs finished: summed new / summed base with a paired-bootstrap 95 % "
-                 "interval, and the geometric mean of the per-row ratios; changed = rows whose outcome fields "
+                 "interval, and the geometric mean of the per-row ratios with its 95 % interval (normal, on the logs); changed = rows whose outcome fields "
                  "differ (wall-clock fields, and fields only one run has, excluded).")
     return "\n".join(lines) + "\n"

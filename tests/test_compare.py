@@ -75,3 +75,19 @@ def test_the_comparison_splits_by_family_and_lists_the_changed_pairs(tmp_path, c
     assert main(["compare", str(tmp_path / "base.jsonl"), str(tmp_path / "new.jsonl"), "--by", "seed", "--changed"]) == 0
     out = capsys.readouterr().out
     assert "by seed:" in out and "| none seed=0 | 2 |" in out and "changed pairs:" in out
+
+
+def test_the_geomean_interval_is_the_normal_one_on_the_logs():
+    from occnav.compare import geomean_interval
+    r = [0.5, 1.0, 2.0, 1.0]   # logs -l, 0, l, 0: mean 0, sample SD l * sqrt(2 / 3)
+    g, lo, hi = geomean_interval(r)
+    half = 1.96 * math.log(2.0) * math.sqrt(2 / 3) / 2
+    assert g == pytest.approx(1.0) and lo == pytest.approx(math.exp(-half)) and hi == pytest.approx(math.exp(half))
+    assert math.isnan(geomean_interval([1.2])[1]) and geomean_interval([1.2])[0] == pytest.approx(1.2)
+    assert all(math.isnan(v) for v in geomean_interval([]))
+    # the table prints it beside the geo-mean
+    base = [_row(w, 0, "none", True, 10.0, 100.0) for w in "abcd"]
+    new = [_row(w, 0, "none", True, 10.0 * x, 100.0) for w, x in zip("abcd", r)]
+    from occnav.compare import format_table
+    line = format_table(compare_rows(base, new)[0]).splitlines()[2]
+    assert f"1.000 [{math.exp(-half):.3f}, {math.exp(half):.3f}]" in line and "1.000 [1.000, 1.000]" in line
