@@ -295,7 +295,9 @@ def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None
     if trial["prediction_persistence"] == 1:   # added later, 1 = as before: older rows keep their keys
         del trial["prediction_persistence"]
     if trial["stall_recovery_s"] is None:   # added later, off = as before
-        del trial["stall_recovery_s"], trial["stall_progress_m"]
+        del trial["stall_recovery_s"], trial["stall_progress_m"], trial["stall_recovery_until"]
+    elif trial["stall_recovery_until"] == "start":   # added later (session 22), "start" = as before
+        del trial["stall_recovery_until"]
     if trial["track_max_lag_m"] is None:   # added later (session 12), off = as before
         del trial["track_max_lag_m"]
     if not config.observed_landings:   # added later (session 14), off (or no guard to refine) = as before

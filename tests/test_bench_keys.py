@@ -78,6 +78,10 @@ def test_stall_recovery_is_in_the_key_only_when_on():
     on = dataclasses.replace(off, stall_recovery_s=30.0)
     assert config_hash(on, None, None) != config_hash(off, None, None)
     assert config_hash(on, None, None) != config_hash(dataclasses.replace(on, stall_progress_m=2.0), None, None)
+    # when it ends (session 22): "start" keeps the keys of every row before it, "best" is a new key
+    assert config_hash(dataclasses.replace(on, stall_recovery_until="start"), None, None) == config_hash(on, None, None)
+    assert config_hash(dataclasses.replace(on, stall_recovery_until="best"), None, None) != config_hash(on, None, None)
+    assert config_hash(dataclasses.replace(off, stall_recovery_until="best"), None, None) == config_hash(off, None, None)
 
 
 def test_the_likely_obstacle_price_is_in_a_network_modules_key_only_when_on():

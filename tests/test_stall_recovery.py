@@ -30,6 +30,26 @@ def test_a_stall_starts_a_recovery_that_ends_on_the_ground_closer_to_the_goal():
     assert w.recovery_time_s == pytest.approx(6.0)
 
 
+def test_until_best_a_recovery_lasts_until_the_robot_beats_its_best_before_the_stall():
+    w = StallWatch((10.0, 0.0), stall_s=5.0, progress_m=1.0, until="best")
+    assert w.update(0.0, (0.0, 0.0), True) is None
+    assert w.update(2.0, (6.0, 0.0), True) is None             # best: 4 m from the goal
+    assert w.update(4.0, (0.0, 3.0), True) is None             # driven back to a detour
+    assert w.update(7.0, (0.0, 3.0), True) is True             # 5 s since the best
+    # the recovery's first leg, on the ground, 2 m closer than where it began: "start" would end
+    # here (the traced trap), "best" goes on
+    assert w.update(8.0, (2.0, 0.0), True) is None and w.recovering
+    assert w.update(9.0, (7.5, 0.0), False) is None            # flying, past the best
+    assert w.update(10.0, (7.5, 0.0), True) is False           # landed 1.5 m beyond the best
+    assert w.recoveries == 1 and w.recovery_time_s == pytest.approx(3.0)
+    start = StallWatch((10.0, 0.0), stall_s=5.0, progress_m=1.0)
+    for t, xy in ((0.0, (0.0, 0.0)), (2.0, (6.0, 0.0)), (4.0, (0.0, 3.0)), (7.0, (0.0, 3.0))):
+        start.update(t, xy, True)
+    assert start.recovering and start.update(8.0, (2.0, 0.0), True) is False
+    with pytest.raises(ValueError):
+        StallWatch((0.0, 0.0), 5.0, 1.0, until="never")
+
+
 def test_off_never_recovers():
     w = StallWatch((10.0, 0.0), stall_s=None, progress_m=1.0)
     assert all(w.update(t, (0.0, 0.0), True) is None for t in range(0, 200, 10))
@@ -46,7 +66,8 @@ def test_recovery_prices_driving_just_below_flying():
 
 
 @pytest.mark.parametrize("data, field", [({"stall_recovery_s": 0}, "trial.stall_recovery_s"),
-                                         ({"stall_recovery_s": 30, "stall_progress_m": -1}, "trial.stall_progress_m")])
+                                         ({"stall_recovery_s": 30, "stall_progress_m": -1}, "trial.stall_progress_m"),
+                                         ({"stall_recovery_until": "goal"}, "trial.stall_recovery_until")])
 def test_bad_stall_settings_name_their_field(data, field):
     with pytest.raises(ConfigError) as e:
         TrialConfig.from_dict(data, "x.yaml")

@@ -97,6 +97,7 @@ def trial_row(*, world, spec, module_name, seed, cfg, status, error, state, traj
         "fallback_plans": replanner.fallback_plans, "planner_deadline_hits": replanner.deadline_hits,
         "stall_recoveries": replanner.stall.recoveries,
         "stall_recovery_time_s": round(replanner.stall.recovery_time_s, 3),
+        "stall_recovery_until": replanner.stall.until,
         "plan_latency_mean_s": _mean(plan_lat), "plan_latency_max_s": _max(plan_lat),
         "perception_latency_mean_s": _mean(perc_lat), "perception_latency_max_s": _max(perc_lat),
         "perception_calls": len(perc_lat),

@@ -80,7 +80,7 @@ class Replanner:
         self.seed = int(seed)
         self.base_costs, self.limits = robot_cfg.planner_costs(), robot_cfg.planner_limits()
         self.costs = self.base_costs    # what plans optimise: the base costs, or a recovery's
-        self.stall = StallWatch(goal, cfg.stall_recovery_s, cfg.stall_progress_m)
+        self.stall = StallWatch(goal, cfg.stall_recovery_s, cfg.stall_progress_m, cfg.stall_recovery_until)
         self.completed, self.observed, self.cautious = (_PlannerMap(k) for k in MAP_KINDS)
         self.risk_j_per_m = cfg.prediction_risk_j_per_m if cfg.prediction_risk_min_confidence is not None else 0.0
         self.risk_field = None          # float [X, Y] J/m, or None while nothing is likely

@@ -8,7 +8,8 @@ flight over the low obstacles existed. A ski-rental view: once the driving spent
 is large, the flight is worth buying. So, when the robot's best distance to the goal has not
 improved by `stall_progress_m` for `stall_recovery_s` of sim time, plans price driving at about
 the flying rate (the shortest route, whatever the mode) until the robot is back on the ground at
-least `stall_progress_m` closer to the goal than where the recovery began. Nothing changes
+least `stall_progress_m` closer to the goal than where the recovery began (`until="start"`) or
+than the best distance it had reached before the stall (`until="best"`). Nothing changes
 before the trigger, so a trial that never stalls that long is what it was without the rule.
 All of it reads sim time and positions only: a trial stays the same on any machine.
 """
@@ -36,13 +37,15 @@ def recovery_costs(costs: ModeCosts) -> ModeCosts:
 class StallWatch:
     """Tracks progress toward the goal; says when a recovery starts and ends."""
 
-    def __init__(self, goal_xy, stall_s: float | None, progress_m: float):
+    def __init__(self, goal_xy, stall_s: float | None, progress_m: float, until: str = "start"):
+        if until not in ("start", "best"):
+            raise ValueError(f"until must be 'start' or 'best', got {until!r}")
         self.goal = (float(goal_xy[0]), float(goal_xy[1]))
-        self.stall_s, self.progress_m = stall_s, float(progress_m)
+        self.stall_s, self.progress_m, self.until = stall_s, float(progress_m), until
         self.best_m = math.inf
         self.best_t = 0.0
         self.recovering = False
-        self.start_m = math.inf       # goal distance when the current recovery began
+        self.start_m = math.inf       # goal distance the current recovery must beat (by progress_m)
         self.recoveries = 0
         self.recovery_time_s = 0.0
         self._since = 0.0
@@ -57,7 +60,8 @@ class StallWatch:
             return None
         if not self.recovering:
             if t - self.best_t >= self.stall_s - EPS_S:
-                self.recovering, self.start_m, self._since = True, d, t
+                self.recovering, self._since = True, t
+                self.start_m = d if self.until == "start" else min(d, self.best_m)
                 self.recoveries += 1
                 return True
             return None
