@@ -50,6 +50,26 @@ def test_until_best_a_recovery_lasts_until_the_robot_beats_its_best_before_the_s
         StallWatch((0.0, 0.0), 5.0, 1.0, until="never")
 
 
+def test_until_landed_a_drive_leg_does_not_end_a_recovery_but_a_landing_closer_does():
+    def stalled():
+        w = StallWatch((10.0, 0.0), stall_s=5.0, progress_m=1.0, until="landed")
+        for t, xy in ((0.0, (0.0, 0.0)), (2.0, (6.0, 0.0)), (4.0, (0.0, 3.0))):
+            assert w.update(t, xy, True) is None
+        assert w.update(7.0, (0.0, 3.0), True) is True   # 10.4 m from the goal; best before: 4 m
+        return w
+
+    w = stalled()
+    assert w.update(8.0, (2.0, 0.0), True) is None       # 2 m closer on the ground, no flight yet
+    assert w.update(9.0, (3.0, 0.0), False) is None      # off the ground
+    assert w.update(10.0, (3.0, 0.0), True) is False     # landed 3.4 m closer than at 7 s, short of the best
+    assert w.recovery_time_s == pytest.approx(3.0)
+    w = stalled()                                        # or without a flight, past the best
+    assert w.update(8.0, (5.0, 0.0), True) is None       # 5 m: short of best - 1
+    assert w.update(9.0, (7.0, 0.0), True) is False      # 3 m from the goal
+    w = stalled()                                        # a flight that lands no closer goes on
+    assert w.update(8.0, (0.0, 3.0), False) is None and w.update(9.0, (0.0, 2.9), True) is None
+
+
 def test_off_never_recovers():
     w = StallWatch((10.0, 0.0), stall_s=None, progress_m=1.0)
     assert all(w.update(t, (0.0, 0.0), True) is None for t in range(0, 200, 10))

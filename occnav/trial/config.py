@@ -8,6 +8,8 @@ from occnav.configio import check_types, load_dataclass, read_yaml
 from occnav.errors import ConfigError
 from occnav.mapping import MapConfig
 
+STALL_RECOVERY_UNTIL = ("start", "best", "landed")   # when a stall recovery ends (occnav.trial.stall)
+
 LANDING_CLEAR_FROM = ("air", "anywhere")   # TrialConfig.landing_clear_from
 
 
@@ -151,12 +153,12 @@ class TrialConfig:
     # worlds against off by a rule written before the run (README)
     stall_recovery_s: float | None = 30.0
     stall_progress_m: float = 1.0
-    # when a recovery ends: "start" (as before): on the ground `stall_progress_m` closer than where
-    # it began; "best": on the ground `stall_progress_m` closer than the best distance before the
-    # stall. Why "best": a recovery's first plan often drives toward its take-off point, so under
-    # "start" it ended after a metre or two on the ground, before any flight, and the trial went
-    # back to the drive routes that had trapped it (forest:1300006 seed 3: two recoveries of 3.5 s
-    # and 1.4 s, no take-off, a timeout; README, rule 22)
+    # when a recovery ends, on the ground `stall_progress_m` closer than: "start" (as before) where
+    # it began; "best" the best distance before the stall; "landed" where it began if it has flown
+    # since, else that best. Why not "start": a recovery's first plan often drives toward its
+    # take-off point, so it ended after a metre or two on the ground, before any flight, and the
+    # trial went back to the drive routes that had trapped it (forest:1300006 seed 3: two
+    # recoveries of 3.5 s and 1.4 s, no take-off, a timeout; README, rules 22 and 23)
     stall_recovery_until: str = "start"
     latency_mode: bool = False
     robot: str | None = None             # robot YAML; None: occnav/configs/robot.yaml
@@ -179,9 +181,9 @@ class TrialConfig:
             raise ConfigError(None, "trial.landing_guard_m", f"must be > 0 or null (off), got {self.landing_guard_m!r}")
         if not self.stall_progress_m > 0:
             raise ConfigError(None, "trial.stall_progress_m", f"must be > 0, got {self.stall_progress_m!r}")
-        if self.stall_recovery_until not in ("start", "best"):
+        if self.stall_recovery_until not in STALL_RECOVERY_UNTIL:
             raise ConfigError(None, "trial.stall_recovery_until",
-                              f"must be 'start' or 'best', got {self.stall_recovery_until!r}")
+                              f"must be one of {', '.join(STALL_RECOVERY_UNTIL)}, got {self.stall_recovery_until!r}")
         if self.max_planning_failures < 1:
             raise ConfigError(None, "trial.max_planning_failures", "must be >= 1")
         # these take None for "the preset's"; 0 would silently mean the same through `or`

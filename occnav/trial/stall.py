@@ -8,8 +8,10 @@ flight over the low obstacles existed. A ski-rental view: once the driving spent
 is large, the flight is worth buying. So, when the robot's best distance to the goal has not
 improved by `stall_progress_m` for `stall_recovery_s` of sim time, plans price driving at about
 the flying rate (the shortest route, whatever the mode) until the robot is back on the ground at
-least `stall_progress_m` closer to the goal than where the recovery began (`until="start"`) or
-than the best distance it had reached before the stall (`until="best"`). Nothing changes
+least `stall_progress_m` closer to the goal than where the recovery began (`until="start"`), or
+than the best distance it had reached before the stall (`until="best"`), or (`until="landed"`)
+either after a flight, closer than where the recovery began, or without one, closer than that
+best. Nothing changes
 before the trigger, so a trial that never stalls that long is what it was without the rule.
 All of it reads sim time and positions only: a trial stays the same on any machine.
 """
@@ -18,6 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+from occnav.trial.config import STALL_RECOVERY_UNTIL as UNTIL
 from occnav.trial.sensing import EPS_S
 from planners import ModeCosts
 
@@ -38,14 +41,16 @@ class StallWatch:
     """Tracks progress toward the goal; says when a recovery starts and ends."""
 
     def __init__(self, goal_xy, stall_s: float | None, progress_m: float, until: str = "start"):
-        if until not in ("start", "best"):
-            raise ValueError(f"until must be 'start' or 'best', got {until!r}")
+        if until not in UNTIL:
+            raise ValueError(f"until must be one of {UNTIL}, got {until!r}")
         self.goal = (float(goal_xy[0]), float(goal_xy[1]))
         self.stall_s, self.progress_m, self.until = stall_s, float(progress_m), until
         self.best_m = math.inf
         self.best_t = 0.0
         self.recovering = False
         self.start_m = math.inf       # goal distance the current recovery must beat (by progress_m)
+        self.best_before_m = math.inf  # the best distance before the current stall
+        self.flew = False             # airborne since the current recovery began
         self.recoveries = 0
         self.recovery_time_s = 0.0
         self._since = 0.0
@@ -60,17 +65,27 @@ class StallWatch:
             return None
         if not self.recovering:
             if t - self.best_t >= self.stall_s - EPS_S:
-                self.recovering, self._since = True, t
-                self.start_m = d if self.until == "start" else min(d, self.best_m)
+                self.recovering, self._since, self.flew = True, t, False
+                self.best_before_m = min(d, self.best_m)
+                self.start_m = self.best_before_m if self.until == "best" else d
                 self.recoveries += 1
                 return True
             return None
-        if on_ground and d <= self.start_m - self.progress_m:
+        self.flew = self.flew or not on_ground
+        if on_ground and self._ends(d):
             self.recovering = False
             self.recovery_time_s += t - self._since
             self.best_m, self.best_t = d, t   # a new stall is counted from here
             return False
         return None
+
+    def _ends(self, d: float) -> bool:
+        """On the ground at distance `d`: does the recovery end?"""
+        if self.until != "landed":
+            return d <= self.start_m - self.progress_m
+        # a recovery's first plans often drive to a take-off point: closer without a flight is
+        # progress only past the best before the stall
+        return (self.flew and d <= self.start_m - self.progress_m) or d <= self.best_before_m - self.progress_m
 
     def close(self, t: float) -> None:
         """At the trial's end: count the time of a recovery still running."""
