@@ -337,10 +337,10 @@ def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None
 
 
 def module_fingerprint(perception: str, checkpoint: str | None) -> dict | None:
-    """{weights, threshold[, input_mode]} of a network module: a retrained checkpoint or a
+    """{weights, threshold[, input_mode][, near_seen_voxels]} of a network module: a retrained checkpoint or a
     re-chosen threshold must not let `--resume` keep rows of the old one; `input_mode` only for a
     checkpoint trained on another input than the scan. None for modules that load no weights."""
-    from occnav.perception import REGISTRY, checkpoint_input_mode, fusion_threshold, parse_name
+    from occnav.perception import REGISTRY, checkpoint_input_mode, fusion_near_seen, fusion_threshold, parse_name
 
     base, _ = parse_name(perception)
     reg = REGISTRY.get(base)
@@ -348,6 +348,9 @@ def module_fingerprint(perception: str, checkpoint: str | None) -> dict | None:
     if path is None or not path.is_file():
         return None
     fp = {"weights": hashlib.sha1(path.read_bytes()).hexdigest()[:12], "threshold": fusion_threshold(path)}
+    near = fusion_near_seen(path)
+    if near is not None:   # added later (session 22): checkpoints without one keep their keys
+        fp["near_seen_voxels"] = near
     mode = checkpoint_input_mode(_checkpoint_meta(path), path)
     if mode != "scan":
         fp["input_mode"] = mode

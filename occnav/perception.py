@@ -58,12 +58,31 @@ def fusion_threshold(checkpoint: Path) -> float | None:
     return float(entry["p_obstacle_min"])
 
 
+def fusion_near_seen(checkpoint: Path) -> float | None:
+    """The recorded near-seen filter of a shipped checkpoint (`near_seen_voxels` in its fusion
+    entry: its added obstacle voxels only that close to an observed one; None: none recorded).
+    A trial's `prediction_near_seen_voxels`, when set, overrides it."""
+    import yaml
+
+    if checkpoint.resolve().parent != WEIGHTS_DIR.resolve() or not FUSION_FILE.is_file():
+        return None
+    entry = (yaml.safe_load(FUSION_FILE.read_text()) or {}).get(checkpoint.name)
+    if not isinstance(entry, dict) or entry.get("near_seen_voxels") is None:
+        return None
+    v = entry["near_seen_voxels"]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+        raise ConfigError(str(FUSION_FILE), f"{checkpoint.name}.near_seen_voxels", f"must be a number > 0, got {v!r}")
+    return float(v)
+
+
 def record_fusion_threshold(name: str, row: dict, chosen_on: str) -> None:
     import yaml
 
     data = (yaml.safe_load(FUSION_FILE.read_text()) or {}) if FUSION_FILE.is_file() else {}
     from occrwkv.fusion import MIN_PRECISION
 
+    # a re-chosen threshold replaces the whole entry: a near-seen filter validated in navigation
+    # with the old checkpoint (rule 21) is not carried over to a new one without a new validation
     data[name] = {"p_obstacle_min": float(row["threshold"]), "chosen_on": chosen_on,
                   "criterion": f"the lowest threshold at which the obstacle voxels added to the input reach "
                                f"precision {MIN_PRECISION} (occrwkv.fusion)",
@@ -267,6 +286,9 @@ class NetworkPerception(PerceptionModule):
         self.input_mode = checkpoint_input_mode(getattr(self.model, "checkpoint_meta", None), path)
         # the trial gates predicted voxels by p(obstacle) >= this (occnav.trial.perceiving)
         self.confidence_threshold = fusion_threshold(path)
+        # its added obstacles only near observed ones (occnav.trial.perceiving.near_seen), where
+        # its fusion entry says so
+        self.near_seen_voxels = fusion_near_seen(path)
 
     def complete(self, scan, local_occupancy, points_grid, pose) -> Completion:
         import torch

@@ -364,3 +364,39 @@ def test_a_wall_far_from_anything_seen_stays_out_with_near_seen(worlds):
     assert run_trial(path, "oracle", 0, near)["prediction_near_seen_voxels"] is None   # no gate, no filter
     with pytest.raises(Exception, match="trial.prediction_near_seen_voxels"):
         TrialConfig.from_dict({"prediction_near_seen_voxels": 0}, "x.yaml")
+
+
+def test_a_checkpoints_own_near_seen_filter_comes_from_its_fusion_entry(tmp_path, monkeypatch):
+    import occnav.perception as perception
+    from occnav.bench import module_fingerprint
+    from occnav.errors import ConfigError
+    from occnav.trial import TrialConfig
+    from occnav.trial.perceiving import Perceiving
+
+    weights = tmp_path / "weights"
+    weights.mkdir()
+    ckpt = weights / "net.pt"
+    import occrwkv
+    occrwkv.save_checkpoint(occrwkv.build("occrwkv", "tiny"), ckpt)
+    monkeypatch.setattr(perception, "WEIGHTS_DIR", weights)
+    monkeypatch.setattr(perception, "FUSION_FILE", weights / "fusion.yaml")
+    (weights / "fusion.yaml").write_text("net.pt: {p_obstacle_min: 0.7}\n")
+    assert perception.fusion_near_seen(ckpt) is None
+    without = module_fingerprint("occrwkv", str(ckpt))
+    assert "near_seen_voxels" not in without                 # older entries keep their keys
+    (weights / "fusion.yaml").write_text("net.pt: {p_obstacle_min: 0.7, near_seen_voxels: 2}\n")
+    assert perception.fusion_near_seen(ckpt) == 2.0
+    assert module_fingerprint("occrwkv", str(ckpt)) == {**without, "near_seen_voxels": 2.0}
+    (weights / "fusion.yaml").write_text("net.pt: {p_obstacle_min: 0.7, near_seen_voxels: -1}\n")
+    with pytest.raises(ConfigError) as e:
+        perception.fusion_near_seen(ckpt)
+    assert e.value.field == "net.pt.near_seen_voxels"
+
+    class Gated:   # what Perceiving reads of a loaded network module
+        confidence_threshold, near_seen_voxels, with_probs = 0.7, 2.0, False
+
+    assert Perceiving(Gated(), TrialConfig(), (0.0, 0.0, 0.0)).near_seen_voxels == 2.0
+    cfg = TrialConfig.from_dict({"prediction_near_seen_voxels": 5}, "x.yaml")   # the trial's setting wins
+    assert Perceiving(Gated(), cfg, (0.0, 0.0, 0.0)).near_seen_voxels == 5.0
+    Gated.confidence_threshold = None                          # ungated: no filter
+    assert Perceiving(Gated(), TrialConfig(), (0.0, 0.0, 0.0)).near_seen_voxels is None
