@@ -2,6 +2,10 @@ occrwkv_nav.pt:
   chosen_on: val split of data/synth3 (168 frames, accumulated input)
   criterion: the lowest threshold at which the obstacle voxels added to the input
     reach precision 0.5 (occrwkv.fusion)
+  near_seen_chosen_by: 'validation worlds, rules 16, 20 and 21 (README): on fresh
+    trial seeds 6-8, failures 0 -> 0, geo-means 0.942x time, 0.951x energy over 96
+    pairs'
+  near_seen_voxels: 2
   p_obstacle_min: 0.7
   precision: 0.5004
   recall: 0.0872
