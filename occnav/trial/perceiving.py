@@ -118,10 +118,10 @@ class Perceiving:
         # the clear layer, like the likely one, needs a gated module's probabilities
         self.clear_max_p = cfg.clear_landings_max_p if gating else None
         # for a module with a confidence gate only: the oracle's labels are not guesses
-        near = cfg.prediction_near_seen_voxels
-        if near is None:   # the checkpoint's own filter (its fusion entry), if it has one
-            near = getattr(module, "near_seen_voxels", None)
-        self.near_seen_voxels = near if self.threshold > 0 else None
+        self.near_seen_voxels = None
+        if self.threshold > 0:   # the trial's setting, else the checkpoint's own (its fusion entry)
+            near = cfg.prediction_near_seen_voxels
+            self.near_seen_voxels = near if near is not None else getattr(module, "near_seen_voxels", None)
         per = cfg.prediction_near_seen_class_voxels if self.threshold > 0 else None
         if per is not None:
             from occrwkv.data.labels import CLASS_ID
