@@ -43,13 +43,18 @@ WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "occrwkv" / "weights"
 FUSION_FILE = WEIGHTS_DIR / "fusion.yaml"
 
 
-def fusion_threshold(checkpoint: Path) -> float | None:
-    """The recorded p(obstacle) threshold of a shipped checkpoint (None: none recorded)."""
+def _fusion_entry(checkpoint: Path):
+    """A shipped checkpoint's entry in the fusion file (None: not shipped, or no entry)."""
     import yaml
 
     if checkpoint.resolve().parent != WEIGHTS_DIR.resolve() or not FUSION_FILE.is_file():
         return None
-    entry = (yaml.safe_load(FUSION_FILE.read_text()) or {}).get(checkpoint.name)
+    return (yaml.safe_load(FUSION_FILE.read_text()) or {}).get(checkpoint.name)
+
+
+def fusion_threshold(checkpoint: Path) -> float | None:
+    """The recorded p(obstacle) threshold of a shipped checkpoint (None: none recorded)."""
+    entry = _fusion_entry(checkpoint)
     if not entry:
         return None
     if not isinstance(entry, dict) or not isinstance(entry.get("p_obstacle_min"), (int, float)):
@@ -62,11 +67,7 @@ def fusion_near_seen(checkpoint: Path) -> float | None:
     """The recorded near-seen filter of a shipped checkpoint (`near_seen_voxels` in its fusion
     entry: its added obstacle voxels only that close to an observed one; None: none recorded).
     A trial's `prediction_near_seen_voxels`, when set, overrides it."""
-    import yaml
-
-    if checkpoint.resolve().parent != WEIGHTS_DIR.resolve() or not FUSION_FILE.is_file():
-        return None
-    entry = (yaml.safe_load(FUSION_FILE.read_text()) or {}).get(checkpoint.name)
+    entry = _fusion_entry(checkpoint)
     if not isinstance(entry, dict) or entry.get("near_seen_voxels") is None:
         return None
     v = entry["near_seen_voxels"]
