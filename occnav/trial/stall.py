@@ -48,7 +48,7 @@ class StallWatch:
         self.best_m = math.inf
         self.best_t = 0.0
         self.recovering = False
-        self.start_m = math.inf       # goal distance the current recovery must beat (by progress_m)
+        self.start_m = math.inf       # goal distance when the current recovery began
         self.best_before_m = math.inf  # the best distance before the current stall
         self.flew = False             # airborne since the current recovery began
         self.recoveries = 0
@@ -66,8 +66,7 @@ class StallWatch:
         if not self.recovering:
             if t - self.best_t >= self.stall_s - EPS_S:
                 self.recovering, self._since, self.flew = True, t, False
-                self.best_before_m = min(d, self.best_m)
-                self.start_m = self.best_before_m if self.until == "best" else d
+                self.start_m, self.best_before_m = d, min(d, self.best_m)
                 self.recoveries += 1
                 return True
             return None
@@ -81,11 +80,15 @@ class StallWatch:
 
     def _ends(self, d: float) -> bool:
         """On the ground at distance `d`: does the recovery end?"""
-        if self.until != "landed":
-            return d <= self.start_m - self.progress_m
-        # a recovery's first plans often drive to a take-off point: closer without a flight is
-        # progress only past the best before the stall
-        return (self.flew and d <= self.start_m - self.progress_m) or d <= self.best_before_m - self.progress_m
+        closer = d <= self.start_m - self.progress_m
+        past_best = d <= self.best_before_m - self.progress_m
+        if self.until == "start":
+            return closer
+        if self.until == "best":
+            return past_best
+        # "landed": a recovery's first plans often drive to a take-off point, so closer without a
+        # flight is progress only past the best before the stall
+        return (self.flew and closer) or past_best
 
     def close(self, t: float) -> None:
         """At the trial's end: count the time of a recovery still running."""
