@@ -111,6 +111,7 @@ class TrainConfig:
     hidden_target: str = "all"           # its positives: every hidden obstacle, or "seen" structure's only
     input_mode: str = "scan"             # "scan" or "accumulated" (the route's scans so far; data.accumulate)
     keep_val_checkpoints: bool = False   # also write step_<N>.pt after every validation
+    class_freq_from_init: bool = False   # weigh the loss by init_from's class counts, not this data's
 
     def __post_init__(self):
         check_types(self, None, TrainConfigError)
@@ -136,6 +137,8 @@ class TrainConfig:
                                                           f"got {self.hidden_target!r}")
         if self.input_mode not in INPUT_MODES:
             raise TrainConfigError(None, "input_mode", f"must be one of {', '.join(INPUT_MODES)}, got {self.input_mode!r}")
+        if self.class_freq_from_init and self.init_from is None:
+            raise TrainConfigError(None, "class_freq_from_init", "needs init_from (the checkpoint to take them from)")
         if self.log not in ("csv", "none"):
             raise TrainConfigError(None, "log", f"unknown logger {self.log!r} (csv or none)")
 
@@ -301,13 +304,19 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
         val_set.frames = [val_set.frames[i] for i in pick]
     if len(train_set) == 0:
         raise TrainingSetupError(f"{data_dir}: the train split has no frames (sequences/XX/voxels/*.bin)")
-    # the loss weights 1/ln(count) live in the model config, so the checkpoint carries them
-    sc_freq, ss_freq = cached_class_frequencies(train_set, lambda: class_frequencies(
-        (train_set.load(i, accumulate=False) for i in range(len(train_set))), progress=progress and info.is_main))
+    source = (occrwkv.load_checkpoint(init_from, expect_model=model_name)
+              if init_from is not None and (not resume or tc.class_freq_from_init) else None)
+    # the loss weights 1/ln(count) live in the model config, so the checkpoint carries them; a
+    # fine-tune on a subset of the data its source was trained on (a GPU session's pack) keeps
+    # the source's, counted over all of it
+    if tc.class_freq_from_init and source is not None and source.cfg.sc_class_freq is not None:
+        sc_freq, ss_freq = source.cfg.sc_class_freq, source.cfg.ss_class_freq
+    else:
+        sc_freq, ss_freq = cached_class_frequencies(train_set, lambda: class_frequencies(
+            (train_set.load(i, accumulate=False) for i in range(len(train_set))), progress=progress and info.is_main))
     cfg = cfg.replace(sc_class_freq=sc_freq, ss_class_freq=ss_freq)
     model = occrwkv.build(model_name, cfg, **(build_kwargs or {}))
     if init_from is not None and not resume:
-        source = occrwkv.load_checkpoint(init_from, expect_model=model_name)
         init_dropped = _load_shared_weights(model, source.state_dict(), init_from, model_name, cfg.name)
         if init_dropped and progress and info.is_main:  # said, so that a wrong config is not a silent loss
             print(f"init-from {init_from}: {init_dropped} of its tensors are not in the {cfg.name!r} config "

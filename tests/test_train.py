@@ -241,3 +241,27 @@ def test_class_frequencies_are_counted_once_per_dataset_state(tmp_path, monkeypa
     assert len(calls) == 2 and second != first
     (root / CACHE_FILE).write_text("{not json")  # a broken cache is a miss, not an error
     assert cached_class_frequencies(ds, count) == second and len(calls) == 3
+
+
+def test_a_fine_tune_can_keep_its_sources_class_weights(data, tmp_path, monkeypatch):
+    """`class_freq_from_init`: the loss weights come from the --init-from checkpoint (counted over
+    the data it was trained on), the data at hand is not counted; without init_from it is refused."""
+    import occrwkv.train as T
+    from occrwkv.train import TrainConfig, TrainConfigError
+
+    train("occrwkv", "tiny", data, tmp_path / "src", epochs=1, batch_size=1, seed=0, max_steps=1, progress=False)
+    src = occrwkv.load_checkpoint(tmp_path / "src" / "last.pt")
+    odd = src.cfg.replace(sc_class_freq=tuple(float(i + 1) for i in range(20)),
+                          ss_class_freq=tuple(float(i + 2) for i in range(19)))
+    occrwkv.save_checkpoint(occrwkv.build("occrwkv", odd), tmp_path / "odd.pt")
+
+    def no_count(*a, **k):
+        raise AssertionError("counted the data")
+
+    monkeypatch.setattr(T, "cached_class_frequencies", no_count)
+    train("occrwkv", "tiny", data, tmp_path / "ft", epochs=1, batch_size=1, seed=0, max_steps=1,
+          init_from=tmp_path / "odd.pt", class_freq_from_init=True, progress=False)
+    ft = occrwkv.load_checkpoint(tmp_path / "ft" / "last.pt")
+    assert ft.cfg.sc_class_freq == odd.sc_class_freq and ft.cfg.ss_class_freq == odd.ss_class_freq
+    with pytest.raises(TrainConfigError, match="needs init_from"):
+        TrainConfig(class_freq_from_init=True)

@@ -15,7 +15,8 @@ CLI_DEFAULTS = {"epochs": 80}
 # flags that set a TrainConfig field of the same name (parsed with default None: "not given")
 _FIELD_FLAGS = ("resume", "epochs", "batch_size", "lr", "lr_decay", "seed", "workers", "time_limit_min",
                 "max_frames", "max_steps", "val_every", "init_from", "val_frames", "val_every_steps", "device", "log",
-                "hidden_obstacle_weight", "hidden_pos_weight", "hidden_target", "input_mode", "keep_val_checkpoints")
+                "hidden_obstacle_weight", "hidden_pos_weight", "hidden_target", "input_mode", "keep_val_checkpoints",
+                "class_freq_from_init")
 
 
 def register(subparsers) -> None:
@@ -60,6 +61,9 @@ def register(subparsers) -> None:
                         "as a trial with map.input_mode: accumulated gives it")
     p.add_argument("--keep-val-checkpoints", action="store_true", default=None,
                    help="also keep OUT/step_<N>.pt after every validation (best.pt is by mIoU only)")
+    p.add_argument("--class-freq-from-init", action="store_true", default=None,
+                   help="weigh the loss by the --init-from checkpoint's class counts instead of counting this "
+                        "data's (a fine-tune on a subset of the data that checkpoint was trained on)")
     p.add_argument("--device", default=None, help="cpu (default), cuda[:N], or auto (GPU if present)")
     p.add_argument("--log", choices=("csv", "none"), default=None)
     p.set_defaults(func=run)
