@@ -105,8 +105,9 @@ def main() -> int:
     ap.add_argument("--lr", type=float, default=5e-4)
     ap.add_argument("--seed", type=int, default=23)
     ap.add_argument("--workers", type=int, default=12, help="DataLoader processes (the device has 16 cores)")
-    ap.add_argument("--val-frames", type=int, default=56)
-    ap.add_argument("--val-every-steps", type=int, default=500)
+    ap.add_argument("--val-frames", type=int, default=28,
+                    help="frames per validation (each loads in the main process: ~0.14 s a frame on a CPU core)")
+    ap.add_argument("--val-every-steps", type=int, default=1000)
     ap.add_argument("--score-frames", type=int, default=None, help="frames for the final scores (default: all)")
     args = ap.parse_args()
     for path, what in ((args.pack, "--pack"), (args.init_from, "--init-from")):
