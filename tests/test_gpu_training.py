@@ -63,9 +63,15 @@ def test_a_pack_unpacks_to_the_files_training_reads(dataset, tmp_path):
                 a, b = (np.fromfile(x, np.float32).reshape(-1, 4) for x in (f, copy))
                 assert a.shape == b.shape and len(a) > 0
                 assert np.abs(a[:, :3] - b[:, :3]).max() <= 0.5e-3 + 1e-6 and np.abs(a[:, 3] - b[:, 3]).max() < 1e-5
+            elif f.name == pack_data.ROUTE_FILE:   # the same arrays, rewritten
+                with np.load(f) as a, np.load(copy) as b:
+                    assert set(a.files) == set(b.files) and len(a["cells"]) > 0
+                    for k in a.files:
+                        assert a[k].dtype == b[k].dtype and np.array_equal(a[k], b[k]), k
             elif f.suffix != ".occluded":
                 assert copy.read_bytes() == f.read_bytes(), f
     assert not list(out.glob("sequences/*/" + pack_data.POINTS_MEMBER))
+    assert not list(out.glob("sequences/*/" + pack_data.ROUTE_MEMBER))
     small = pack_data.pack(dataset, tmp_path / "s.tar.xz", max_mb=r["bytes"] / 1e6 * 0.6, val_worlds=1,
                            progress=False)
     assert 1 <= len(small["train"]) < len(r["train"]) and small["bytes"] < r["bytes"]

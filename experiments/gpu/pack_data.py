@@ -5,10 +5,11 @@ Python has no pybullet). So a GPU training session takes a subset of `data/synth
 sequences, chosen round-robin over the families so each is equally present, `--val-worlds`
 validation ones first and then training ones until the archive reaches `--max-mb`. Every file the
 training loader reads goes in (the `.occluded` masks, which it never reads, stay behind) and
-comes out byte for byte, except the point clouds: three quarters of a sequence under xz as
-float32, they travel as millimetres (int16, each coordinate's bytes apart, which xz packs 3.8x
-better) and unpack as float32 again, each coordinate within 0.5 mm of the original and the
-intensity within 1e-5 (the labels' voxels are 200 mm). An xz tar (the standard library's `tarfile`
+comes out byte for byte, except two: the point clouds, three quarters of a sequence under xz as
+float32, travel as millimetres (int16, each coordinate's bytes apart, which xz packs 3.8x better)
+and unpack as float32 again, each coordinate within 0.5 mm of the original and the intensity within
+1e-5 (the labels' voxels are 200 mm); the route scans' cells travel as int16 and unpack to the same
+values (a new `route_cells.npz`, not the same bytes). An xz tar (the standard library's `tarfile`
 and `lzma`), with its own `splits.yaml` (the chosen sequences only) and `pack.yaml` (where they came
 from); unpacked, it is a dataset like any other:
 
@@ -32,6 +33,7 @@ import yaml
 SKIP_SUFFIXES = (".occluded",)    # written by the generator for scoring, never read by training
 VAL_WORLDS = 4                    # one per benchmark family: the run's own validation frames
 POINTS_MEMBER = "velodyne_mm.npz"  # a sequence's point clouds in millimetres (`encode_points`)
+ROUTE_FILE, ROUTE_MEMBER = "route_cells.npz", "route_cells_i16.npz"   # its route scans' cells (`encode_route`)
 MM = 1000.0
 
 
@@ -86,14 +88,42 @@ def decode_points(blob: bytes) -> dict[str, np.ndarray]:
     return {str(n): p[e - c:e] for n, c, e in zip(names, counts, ends)}
 
 
+def encode_route(path: Path) -> bytes:
+    """`route_cells.npz` with its int32 columns as int16 (world voxel indices within +-6.5 km of the
+    origin at 0.2 m): a third of its zip-compressed size under xz. Lossless; `decode_route` undoes it."""
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    for k in ("cells", "frame"):
+        a = arrays[k]
+        if a.size and (a.min() < np.iinfo(np.int16).min or a.max() > np.iinfo(np.int16).max):
+            raise ValueError(f"{path}: {k} beyond int16")
+        arrays[k] = np.ascontiguousarray(a.T if a.ndim == 2 else a).astype(np.int16)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def decode_route(blob: bytes, path: Path) -> None:
+    """Write `encode_route`'s bytes back as the `route_cells.npz` the generator writes
+    (`occrwkv.data.accumulate.write_route_cells`: int32 columns, compressed)."""
+    with np.load(io.BytesIO(blob)) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["cells"] = np.ascontiguousarray(arrays["cells"].T).astype(np.int32)
+    arrays["frame"] = arrays["frame"].astype(np.int32)
+    np.savez_compressed(path, **arrays)
+
+
 def sequence_members(data: Path, seq: str) -> list[tuple[str, bytes]]:
     """(archive name, bytes) of what a sequence takes along."""
     seq_dir = data / "sequences" / seq
     files = sorted(p for p in seq_dir.rglob("*") if p.is_file() and p.suffix not in SKIP_SUFFIXES)
     clouds = [p for p in files if p.parent.name == "velodyne" and p.suffix == ".bin"]
-    members = [(str(p.relative_to(data)), p.read_bytes()) for p in files if p not in set(clouds)]
+    route = seq_dir / ROUTE_FILE
+    members = [(str(p.relative_to(data)), p.read_bytes()) for p in files if p not in set(clouds) and p != route]
     if clouds:
         members.append((f"sequences/{seq}/{POINTS_MEMBER}", encode_points(clouds)))
+    if route.is_file():
+        members.append((f"sequences/{seq}/{ROUTE_MEMBER}", encode_route(route)))
     return members
 
 
@@ -151,6 +181,9 @@ def unpack(archive: Path, out: Path) -> Path:
         folder.mkdir(exist_ok=True)
         for name, cloud in decode_points(packed.read_bytes()).items():
             cloud.tofile(folder / name)
+        packed.unlink()
+    for packed in sorted(out.glob(f"sequences/*/{ROUTE_MEMBER}")):
+        decode_route(packed.read_bytes(), packed.parent / ROUTE_FILE)
         packed.unlink()
     return out
 
