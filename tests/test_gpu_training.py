@@ -75,6 +75,8 @@ def test_a_pack_unpacks_to_the_files_training_reads(dataset, tmp_path):
     small = pack_data.pack(dataset, tmp_path / "s.tar.xz", max_mb=r["bytes"] / 1e6 * 0.6, val_worlds=1,
                            progress=False)
     assert 1 <= len(small["train"]) < len(r["train"]) and small["bytes"] < r["bytes"]
+    with pytest.raises(ValueError, match="not one training sequence fits"):
+        pack_data.pack(dataset, tmp_path / "none.tar.xz", max_mb=1e-3, val_worlds=0, progress=False)
 
 
 def test_the_prepared_run_trains_and_scores_on_a_pack(dataset, tmp_path):

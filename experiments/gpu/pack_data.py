@@ -157,7 +157,7 @@ def pack(data: Path, out: Path, max_mb: float, val_worlds: int = VAL_WORLDS, pro
         if progress:
             print(file=sys.stderr)
     if not chosen["train"]:
-        raise SystemExit(f"{data}: not one training sequence fits in {max_mb} MB")
+        raise ValueError(f"{data}: not one training sequence fits in {max_mb} MB (--max-mb)")
     members += [("splits.yaml", yaml.safe_dump({"train": chosen["train"], "val": chosen["val"], "test": []}).encode()),
                 ("pack.yaml", yaml.safe_dump({"source": str(data), "max_mb": max_mb, "points": "int16 mm",
                                               **chosen}).encode())]
@@ -209,7 +209,11 @@ def main() -> int:
     if args.val_worlds < 0 or not args.max_mb > 0:
         print("--val-worlds must be >= 0 and --max-mb > 0", file=sys.stderr)
         return 2
-    r = pack(args.data, args.out, args.max_mb, args.val_worlds)
+    try:
+        r = pack(args.data, args.out, args.max_mb, args.val_worlds)
+    except ValueError as err:   # too small a budget, or a point or cell that the packing cannot hold
+        print(str(err), file=sys.stderr)
+        return 2
     print(f"{args.out}: {r['bytes'] / 1e6:.1f} MB, {len(r['train'])} train and {len(r['val'])} val sequences")
     return 0
 
