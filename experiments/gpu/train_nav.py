@@ -5,9 +5,9 @@ Python has no pybullet), and it runs on the CPU as well, which is how the test s
 rotting between the sessions that have a GPU.
 
 What comes back under `--out` (at most 8 files, the device's limit): `last.pt` and `best.pt` (the
-run's checkpoints), `epochs.csv` (validation every `--val-every-steps`), `summary.json` (the
+run's checkpoints), `epochs.csv` (validation every `--val-every-steps`), `steps.csv`, `summary.json` (the
 settings, steps, seconds, and the last checkpoint's and the starting checkpoint's scores on the
-same frames), and `log.txt`. The run's recipe is the shipped checkpoint's (model card
+same frames), or `log.txt` (the traceback) where it broke. The run's recipe is the shipped checkpoint's (model card
 `occrwkv/weights/occrwkv_nav.md`: accumulated input, the hidden-obstacle loss 10 / 2, and its class
 weights, counted over all of `data/synth3`, not over the pack), at the batch and learning rate given.
 
@@ -77,7 +77,7 @@ def run(args, scratch: Path) -> dict:
     summary.update(steps=result.step, epochs_done=result.epochs_done, train_s=round(time.monotonic() - t, 1),
                    stopped_early=result.stopped_early)
     print(f"trained {result.step} steps in {summary['train_s']} s", flush=True)
-    for name in ("last.pt", "best.pt", "epochs.csv"):
+    for name in ("last.pt", "best.pt", "epochs.csv", "steps.csv"):
         if (run_dir / name).is_file():
             shutil.copy2(run_dir / name, args.out / name)
     last = occrwkv.load_checkpoint(run_dir / "last.pt")
