@@ -194,7 +194,7 @@ def main() -> int:
     ap.add_argument("--unpack", type=Path, default=None, metavar="ARCHIVE", help="extract ARCHIVE into --out instead")
     ap.add_argument("--out", type=Path, required=True, help="the archive to write (or, with --unpack, the folder)")
     ap.add_argument("--max-mb", type=float, default=24.0,
-                    help="archive budget: the device takes 64 MiB with the working tree (~40 MB tracked in session 23)")
+                    help="archive budget: the device takes 64 MiB with the working tree (~38 MB tracked in session 23)")
     ap.add_argument("--val-worlds", type=int, default=VAL_WORLDS, help="validation sequences (packed first)")
     args = ap.parse_args()
     if args.unpack is not None:
