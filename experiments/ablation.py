@@ -105,8 +105,6 @@ def step0_metrics(args, config: str, out: Path) -> dict:
         return next(csv.DictReader(open(path, newline="")))
     if not (args.data / "splits.yaml").is_file():
         raise SystemExit(f"ablation: {path} is not there and {args.data} has no splits.yaml to score step 0 on")
-    import numpy as np
-
     import occrwkv
     from occrwkv.config import resolve_config
     from occrwkv.data.dataset import SSCDataset
@@ -121,9 +119,7 @@ def step0_metrics(args, config: str, out: Path) -> dict:
     _load_shared_weights(model, source.state_dict(), args.init_from, "occrwkv", cfg.name)
     val = SSCDataset(args.data, "val", cfg, augment=False, seed=args.seed, max_frames=args.frames,
                      input_mode=args.input_mode or "scan")
-    if args.val_frames is not None and len(val) > args.val_frames:  # the frames `occnav train` validates on
-        pick = np.linspace(0, len(val) - 1, args.val_frames).round().astype(int)
-        val.frames = [val.frames[i] for i in pick]
+    val.keep_spread(args.val_frames)   # the frames `occnav train` validates on
     m = validate(model, val, progress=False)
     row = {"epoch": 0, "step": 0, **{f"val_{k}": m[k] for k in ("iou", "miou", "miou_present", "precision", "recall")}}
     out.mkdir(parents=True, exist_ok=True)

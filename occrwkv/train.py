@@ -299,9 +299,7 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
                            input_mode=tc.input_mode)
     val_set = SSCDataset(data_dir, "val", cfg, augment=False, seed=seed, max_frames=max_frames,
                          input_mode=tc.input_mode)
-    if val_frames is not None and len(val_set) > val_frames:
-        pick = np.linspace(0, len(val_set) - 1, val_frames).round().astype(int)
-        val_set.frames = [val_set.frames[i] for i in pick]
+    val_set.keep_spread(val_frames)
     if len(train_set) == 0:
         raise TrainingSetupError(f"{data_dir}: the train split has no frames (sequences/XX/voxels/*.bin)")
     source = (occrwkv.load_checkpoint(init_from, expect_model=model_name)

@@ -91,3 +91,16 @@ def test_the_prepared_run_trains_and_scores_on_a_pack(dataset, tmp_path):
     assert s["steps"] == 2 and s["last"]["frames"] == s["start"]["frames"] == 2
     assert 0 < s["last"]["iou"] <= 1 and s["last"] != s["start"]     # it trained: the scores moved
     assert {"last.pt", "best.pt", "epochs.csv", "summary.json"} <= {p.name for p in out.iterdir()}
+
+
+def test_keep_spread_takes_frames_evenly_across_the_split(dataset):
+    from occnav.grid import NAV_GRID
+    from occrwkv.data.dataset import GridGeometry, SSCDataset
+
+    ds = SSCDataset(dataset, "train", GridGeometry.of(NAV_GRID))
+    frames = list(ds.frames)
+    assert len(frames) == 8
+    ds.keep_spread(3)
+    assert ds.frames == [frames[0], frames[4], frames[7]]    # round(0, 3.5, 7)
+    ds.keep_spread(None)
+    assert len(ds.frames) == 3

@@ -113,13 +113,16 @@ def decode_route(blob: bytes, path: Path) -> None:
     np.savez_compressed(path, **arrays)
 
 
-def sequence_members(data: Path, seq: str) -> list[tuple[str, bytes]]:
-    """(archive name, bytes) of what a sequence takes along."""
+def sequence_members(data: Path, seq: str) -> list[tuple[str, Path | bytes]]:
+    """(archive name, file or bytes) of what a sequence takes along: the files that travel as
+    they are stay on disk until the archive is written (a sequence is ~8 MB of them), the
+    re-encoded ones are their bytes."""
     seq_dir = data / "sequences" / seq
     files = sorted(p for p in seq_dir.rglob("*") if p.is_file() and p.suffix not in SKIP_SUFFIXES)
     clouds = [p for p in files if p.parent.name == "velodyne" and p.suffix == ".bin"]
     route = seq_dir / ROUTE_FILE
-    members = [(str(p.relative_to(data)), p.read_bytes()) for p in files if p not in set(clouds) and p != route]
+    members: list[tuple[str, Path | bytes]] = [(str(p.relative_to(data)), p) for p in files
+                                               if p not in set(clouds) and p != route]
     if clouds:
         members.append((f"sequences/{seq}/{POINTS_MEMBER}", encode_points(clouds)))
     if route.is_file():
@@ -127,7 +130,12 @@ def sequence_members(data: Path, seq: str) -> list[tuple[str, bytes]]:
     return members
 
 
-def _add(tar: tarfile.TarFile, name: str, blob: bytes) -> None:
+def _bytes(source: Path | bytes) -> bytes:
+    return source.read_bytes() if isinstance(source, Path) else source
+
+
+def _add(tar: tarfile.TarFile, name: str, source: Path | bytes) -> None:
+    blob = _bytes(source)
     info = tarfile.TarInfo(name)
     info.size = len(blob)
     tar.addfile(info, io.BytesIO(blob))
@@ -137,7 +145,7 @@ def pack(data: Path, out: Path, max_mb: float, val_worlds: int = VAL_WORLDS, pro
     """Write the archive; returns {train, val, bytes}."""
     splits = yaml.safe_load((data / "splits.yaml").read_text())
     chosen: dict[str, list[str]] = {"train": [], "val": []}
-    members = [("dataset.yaml", (data / "dataset.yaml").read_bytes())]
+    members: list[tuple[str, Path | bytes]] = [("dataset.yaml", data / "dataset.yaml")]
     used = 0
     for split in ("val", "train"):
         seqs = [str(s) for s in splits.get(split, [])]
@@ -146,7 +154,7 @@ def pack(data: Path, out: Path, max_mb: float, val_worlds: int = VAL_WORLDS, pro
             if split == "val" and len(chosen["val"]) >= val_worlds:
                 break
             m = sequence_members(data, s)
-            size = len(lzma.compress(b"".join(b for _, b in m), preset=6))  # about its share of the archive
+            size = len(lzma.compress(b"".join(_bytes(b) for _, b in m), preset=6))  # about its share of the archive
             if used + size > max_mb * 1e6:
                 break
             chosen[split].append(s)
@@ -164,15 +172,16 @@ def pack(data: Path, out: Path, max_mb: float, val_worlds: int = VAL_WORLDS, pro
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".part")
     with tarfile.open(tmp, mode="w:xz", preset=6) as tar:
-        for name, blob in members:
-            _add(tar, name, blob)
+        for name, source in members:
+            _add(tar, name, source)
     tmp.replace(out)
     return {**chosen, "bytes": out.stat().st_size}
 
 
 def unpack(archive: Path, out: Path) -> Path:
     """Extract into `out` (a dataset root; members that would land outside it are refused) and
-    write each sequence's point clouds back as `velodyne/NNNNNN.bin`."""
+    write each sequence's point clouds back as `velodyne/NNNNNN.bin` and its route cells as
+    `route_cells.npz`."""
     out.mkdir(parents=True, exist_ok=True)
     with tarfile.open(archive, mode="r:xz") as tar:
         tar.extractall(out, filter="data")

@@ -33,15 +33,11 @@ SHIPPED = ROOT / "occrwkv" / "weights" / "occrwkv_nav.pt"
 
 
 def _score(model, data: Path, cfg, input_mode: str, device: str, frames: int | None) -> dict:
-    import numpy as np
-
     from occrwkv.data.dataset import SSCDataset
     from occrwkv.train import validate
 
     ds = SSCDataset(data, "val", cfg, input_mode=input_mode)
-    if frames is not None and len(ds) > frames:
-        pick = np.linspace(0, len(ds) - 1, frames).round().astype(int)
-        ds.frames = [ds.frames[i] for i in pick]
+    ds.keep_spread(frames)
     m = validate(model.to(device), ds, device=device, progress=False)
     return {"frames": len(ds), **{k: float(m[k]) for k in ("iou", "miou", "precision", "recall")}}
 

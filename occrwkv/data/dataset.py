@@ -84,6 +84,13 @@ class SSCDataset(Dataset):
     def set_epoch(self, epoch: int) -> None:
         self.epoch = int(epoch)
 
+    def keep_spread(self, n: int | None) -> None:
+        """Keep `n` frames taken evenly across the split (every sequence stays in): how a run
+        validates on fewer frames than the split holds. None or n >= len: all of them."""
+        if n is not None and len(self.frames) > n:
+            pick = np.linspace(0, len(self.frames) - 1, n).round().astype(int)
+            self.frames = [self.frames[i] for i in pick]
+
     def sensor_height(self, sequence: str, frame: str) -> float:
         heights = self._heights.get(sequence)
         if heights is None:
