@@ -307,7 +307,10 @@ def train(model_name: str, config, data_dir, out_dir, train_config: TrainConfig 
     # the loss weights 1/ln(count) live in the model config, so the checkpoint carries them; a
     # fine-tune on a subset of the data its source was trained on (a GPU session's pack) keeps
     # the source's, counted over all of it
-    if tc.class_freq_from_init and source is not None and source.cfg.sc_class_freq is not None:
+    if tc.class_freq_from_init and source is not None:
+        if source.cfg.sc_class_freq is None:   # asked for the source's weights: not the data's in silence
+            raise TrainConfigError(init_from, "class_freq_from_init", "this checkpoint carries no class counts "
+                                   "(sc_class_freq) to weigh the loss by; leave the option off to count the data")
         sc_freq, ss_freq = source.cfg.sc_class_freq, source.cfg.ss_class_freq
     else:
         sc_freq, ss_freq = cached_class_frequencies(train_set, lambda: class_frequencies(

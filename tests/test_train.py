@@ -265,3 +265,8 @@ def test_a_fine_tune_can_keep_its_sources_class_weights(data, tmp_path, monkeypa
     assert ft.cfg.sc_class_freq == odd.sc_class_freq and ft.cfg.ss_class_freq == odd.ss_class_freq
     with pytest.raises(TrainConfigError, match="needs init_from"):
         TrainConfig(class_freq_from_init=True)
+    bare = src.cfg.replace(sc_class_freq=None, ss_class_freq=None)   # a checkpoint without counts: refused
+    occrwkv.save_checkpoint(occrwkv.build("occrwkv", bare), tmp_path / "bare.pt")
+    with pytest.raises(TrainConfigError, match="bare.pt.*no class counts"):
+        train("occrwkv", "tiny", data, tmp_path / "ft2", epochs=1, batch_size=1, seed=0, max_steps=1,
+              init_from=tmp_path / "bare.pt", class_freq_from_init=True, progress=False)
