@@ -19,6 +19,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from network_frames import NetworkFrames, add_frame_args, gates_or_recorded  # noqa: E402
 
 MARGIN_VOXELS = 1.0   # a newly blocked column this close to one the truth blocks is a margin
 
@@ -64,62 +67,38 @@ def format_rows(results: dict) -> str:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--checkpoint", type=Path, default=Path("occrwkv/weights/occrwkv_nav.pt"))
-    ap.add_argument("--data", type=Path, required=True)
-    ap.add_argument("--split", default="val")
-    ap.add_argument("--max-frames", type=int, default=168)
-    ap.add_argument("--gates", type=float, nargs="+", default=None, help="default: the checkpoint's recorded gate")
+    add_frame_args(ap)
     ap.add_argument("--near", type=float, nargs="+", default=None,
                     help="near-seen limits in voxels (inf: none); default: the checkpoint's recorded one")
-    ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
 
-    import torch
-    from tqdm import tqdm
-
-    import occrwkv
-    from occnav.mapping import GROUND_CLASSES
-    from occnav.perception import checkpoint_input_mode, fusion_near_seen, fusion_threshold
+    from occnav.perception import fusion_near_seen
     from occnav.robot.config import load_robot_config
-    from occrwkv.data.dataset import SSCDataset
-    from occrwkv.fusion import _hidden_obstacles, obstacle_probability, seen_distance
+    from occrwkv.fusion import seen_distance
 
-    gates = args.gates or [fusion_threshold(args.checkpoint)]
-    if gates[0] is None:
-        print(f"{args.checkpoint}: no recorded gate; give --gates", file=sys.stderr)
+    gates = gates_or_recorded(args.checkpoint, args.gates)
+    if gates is None:
         return 2
     recorded_near = fusion_near_seen(args.checkpoint)
     nears = args.near or [math.inf if recorded_near is None else recorded_near]
     robot = load_robot_config()
-    torch.set_num_threads(args.threads)
-    model = occrwkv.load_checkpoint(args.checkpoint)
-    mode = checkpoint_input_mode(getattr(model, "checkpoint_meta", None), str(args.checkpoint))
-    ds = SSCDataset(args.data, args.split, model.cfg, max_frames=args.max_frames, input_mode=mode)
-    voxel_m, z0_m = model.cfg.voxel_m, model.cfg.lims[2][0]
-    free = np.asarray(sorted(GROUND_CLASSES), dtype=np.int64)
+    net = NetworkFrames(args.checkpoint, args.data, args.split, args.max_frames, args.threads)
+    ds = net.dataset
     print(f"{args.checkpoint} on {args.split} of {args.data}, {len(ds)} frames, {ds.input_mode} input; "
           f"body radius {robot.radius_m} m, height {robot.height_m} m")
     results = {}
-    with torch.no_grad():
-        for i in tqdm(range(len(ds)), desc="frames", leave=False):
-            item = ds.load(i)
-            if not item["has_label"]:
-                continue
-            _, probs = model.predict(item["points"], item["occupancy"], with_probs=True)
-            hidden, right = _hidden_obstacles(item, free)
-            label = item["label"]
-            truth = (label > 0) & (label != 255) & ~np.isin(label, free)
-            seen = np.asarray(item["occupancy"], dtype=bool)
-            p = obstacle_probability(probs, free)
-            dist = seen_distance(seen)[:, :, None]
-            for gate in gates:
-                for near in nears:
-                    added = (p >= gate) & hidden & (dist < near)
-                    c = results.setdefault((gate, near), np.zeros(7))
-                    c[0] += np.count_nonzero(added & right)
-                    c[1] += np.count_nonzero(added & ~right)
-                    c[2:] += column_counts(added, seen, truth, voxel_m,
-                                           robot.radius_m, robot.height_m, z0_m)
+    for f in net.frames():
+        label = f.item["label"]
+        truth = (label > 0) & (label != 255) & ~np.isin(label, net.free)
+        seen = np.asarray(f.item["occupancy"], dtype=bool)
+        dist = seen_distance(seen)[:, :, None]
+        for gate in gates:
+            for near in nears:
+                added = (f.p_obstacle >= gate) & f.hidden & (dist < near)
+                c = results.setdefault((gate, near), np.zeros(7))
+                c[0] += np.count_nonzero(added & f.right)
+                c[1] += np.count_nonzero(added & ~f.right)
+                c[2:] += column_counts(added, seen, truth, net.voxel_m, robot.radius_m, robot.height_m, net.z0_m)
     print("ground columns the added voxels newly block for driving (shares of them), and the share of the "
           "truly blocked columns the seen voxels miss that they block:")
     print(format_rows(results), end="")

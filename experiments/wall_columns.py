@@ -20,6 +20,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from network_frames import NetworkFrames, add_frame_args, gates_or_recorded  # noqa: E402
+
 MIN_COLUMNS = 20   # a frame whose grid holds fewer of the wall's columns than this does not count
 
 
@@ -51,64 +53,40 @@ def format_rows(shares: dict) -> str:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--checkpoint", type=Path, default=Path("occrwkv/weights/occrwkv_nav.pt"))
-    ap.add_argument("--data", type=Path, required=True)
-    ap.add_argument("--split", default="val")
+    add_frame_args(ap, max_frames=None)
     ap.add_argument("--family", default="wall-pillars")
     ap.add_argument("--wall-class", default="building")
-    ap.add_argument("--gates", type=float, nargs="+", default=None, help="default: the checkpoint's recorded gate")
-    ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
 
-    import torch
     import yaml
-    from tqdm import tqdm
 
-    import occrwkv
-    from occnav.mapping import GROUND_CLASSES
-    from occnav.perception import checkpoint_input_mode, fusion_threshold
     from occnav.robot.config import load_robot_config
-    from occrwkv.data.dataset import SSCDataset
     from occrwkv.data.labels import CLASS_ID
-    from occrwkv.fusion import _hidden_obstacles, obstacle_probability
 
-    gates = args.gates or [fusion_threshold(args.checkpoint)]
-    if gates[0] is None:
-        print(f"{args.checkpoint}: no recorded gate; give --gates", file=sys.stderr)
+    gates = gates_or_recorded(args.checkpoint, args.gates)
+    if gates is None:
         return 2
     if args.wall_class not in CLASS_ID:
         print(f"--wall-class: unknown class {args.wall_class!r}", file=sys.stderr)
         return 2
     meta_path = args.data / "dataset.yaml"
     family = {s["name"]: s.get("family") for s in yaml.safe_load(meta_path.read_text()).get("sequences", [])}
-    torch.set_num_threads(args.threads)
-    model = occrwkv.load_checkpoint(args.checkpoint)
-    mode = checkpoint_input_mode(getattr(model, "checkpoint_meta", None), str(args.checkpoint))
-    ds = SSCDataset(args.data, args.split, model.cfg, input_mode=mode)
+    net = NetworkFrames(args.checkpoint, args.data, args.split, threads=args.threads)
     robot = load_robot_config()
-    body = dict(voxel_m=model.cfg.voxel_m, radius_m=robot.radius_m, height_m=robot.height_m,
-                z0_m=model.cfg.lims[2][0])
-    free = np.asarray(sorted(GROUND_CLASSES), dtype=np.int64)
-    frames = [i for i, (seq, _) in enumerate(ds.frames) if family.get(seq) == args.family]
-    if not frames:
+    body = dict(voxel_m=net.voxel_m, radius_m=robot.radius_m, height_m=robot.height_m, z0_m=net.z0_m)
+    indices = [i for i, (seq, _) in enumerate(net.dataset.frames) if family.get(seq) == args.family]
+    if not indices:
         print(f"{meta_path}: no {args.split} sequence of family {args.family!r}", file=sys.stderr)
         return 2
+    wall_id = CLASS_ID[args.wall_class]
     shares = {None: [], **{g: [] for g in gates}}
-    with torch.no_grad():
-        for i in tqdm(frames, desc="frames", leave=False):
-            item = ds.load(i)
-            if not item["has_label"]:
-                continue
-            wall = wall_columns(item["label"], CLASS_ID[args.wall_class], body)
-            if np.count_nonzero(wall) < MIN_COLUMNS:
-                continue
-            seen = np.asarray(item["occupancy"], dtype=bool)
-            _, probs = model.predict(item["points"], item["occupancy"], with_probs=True)
-            hidden, _ = _hidden_obstacles(item, free)
-            p = obstacle_probability(probs, free)
-            shares[None].append(coverage(wall, seen, body))
-            for g in gates:
-                shares[g].append(coverage(wall, seen | ((p >= g) & hidden), body))
+    big_enough = lambda item: np.count_nonzero(wall_columns(item["label"], wall_id, body)) >= MIN_COLUMNS
+    for f in net.frames(indices, keep=big_enough):
+        wall = wall_columns(f.item["label"], wall_id, body)
+        seen = np.asarray(f.item["occupancy"], dtype=bool)
+        shares[None].append(coverage(wall, seen, body))
+        for g in gates:
+            shares[g].append(coverage(wall, seen | ((f.p_obstacle >= g) & f.hidden), body))
     print(f"{args.checkpoint} on {args.split} of {args.data}: {len(shares[None])} {args.family} frames whose grid "
           f"holds >= {MIN_COLUMNS} columns of the {args.wall_class} class; the drive map's share of them blocked")
     print(format_rows(shares), end="")

@@ -40,3 +40,14 @@ def test_the_table_prints_mean_median_and_sealed_shares():
     lines = wall_columns.format_rows({None: [0.5, 1.0], 0.5: [1.0, 1.0]}).splitlines()
     assert lines[1].split() == ["input", "0.750", "0.750", "0.50", "0.50"]
     assert lines[2].split() == ["0.50", "1.000", "1.000", "1.00", "1.00"]
+
+
+def test_the_gates_default_to_the_recorded_one_and_a_file_without_one_is_refused(capsys):
+    from network_frames import gates_or_recorded
+    from occnav.perception import fusion_threshold
+
+    shipped = Path("occrwkv/weights/occrwkv_nav.pt")
+    assert gates_or_recorded(shipped, [0.5, 0.6]) == [0.5, 0.6]
+    assert gates_or_recorded(shipped, None) == [fusion_threshold(shipped)] != [None]
+    assert gates_or_recorded(Path("elsewhere/unrecorded.pt"), None) is None
+    assert "no recorded gate" in capsys.readouterr().err
