@@ -37,13 +37,6 @@ occrwkv_nav_abl_no_sem_rwkv.pt:
   p_obstacle_min: 0.85
   precision: 0.6195
   recall: 0.0139
-occrwkv_nav_r29.pt:
-  chosen_on: val split of data/synth3 (168 frames, accumulated input)
-  criterion: the lowest threshold at which the obstacle voxels added to the input
-    reach precision 0.5 (occrwkv.fusion)
-  p_obstacle_min: 0.55
-  precision: 0.5112
-  recall: 0.7119
 sconet_nav.pt:
   chosen_on: val split of data/synth2 (168 frames)
   criterion: the lowest threshold at which the obstacle voxels added to the scan reach
