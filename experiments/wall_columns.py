@@ -80,9 +80,13 @@ def main() -> int:
         return 2
     wall_id = CLASS_ID[args.wall_class]
     shares = {None: [], **{g: [] for g in gates}}
-    big_enough = lambda item: np.count_nonzero(wall_columns(item["label"], wall_id, body)) >= MIN_COLUMNS
+
+    def big_enough(item) -> bool:   # before the network runs; the columns stay with the item
+        item["wall"] = wall_columns(item["label"], wall_id, body)
+        return np.count_nonzero(item["wall"]) >= MIN_COLUMNS
+
     for f in net.frames(indices, keep=big_enough):
-        wall = wall_columns(f.item["label"], wall_id, body)
+        wall = f.item["wall"]
         seen = np.asarray(f.item["occupancy"], dtype=bool)
         shares[None].append(coverage(wall, seen, body))
         for g in gates:
