@@ -37,6 +37,11 @@ local grid into the world map. The policy (`MapConfig`):
     - `observed_wins=True` (default): a voxel the robot has observed keeps its observed state;
       predictions only fill UNKNOWN voxels. False lets a prediction override observed free
       space (what AGRNav's planner map effectively does).
+    - `prediction_keep_classes` (empty by default: off): classes whose predicted voxels stay
+      until the scans observe them, whatever the policy. Why: a wall that one cycle completes
+      behind occluders and the next does not reopens a gap, and the planner drives to it
+      (traced on wall-pillars, rule 33); keeping every class (`accumulate`) also keeps wrong
+      guesses in woods the scans never see into, and cost energy there.
     - `predicted_exclude_classes`: classes never added as obstacles (by default the drivable
       ground classes road, parking, sidewalk, other-ground, terrain); predictions below
       `ground_z_m` are dropped too (the planner assumes flat ground).
@@ -60,7 +65,7 @@ from occnav.configio import check_types, load_dataclass
 from occnav.errors import ConfigError
 from occnav.grid import NAV_GRID, GridSpec, pose_matrix, transform_points
 from occnav.rays import ray_box, rotate_rows
-from occrwkv.data.labels import DRIVABLE_CLASSES
+from occrwkv.data.labels import CLASS_ID, DRIVABLE_CLASSES
 from planners.api import FREE, OCCUPIED, UNKNOWN
 
 GROUND_CLASSES = DRIVABLE_CLASSES   # predictions of these never become obstacles
@@ -90,6 +95,7 @@ class MapConfig:
     prediction_policy: str = "window"   # "window" (default), "replace" (AGRNav, global) or "accumulate"
     observed_wins: bool = True
     predicted_exclude_classes: tuple[int, ...] = GROUND_CLASSES
+    prediction_keep_classes: tuple[str, ...] = ()   # class names kept until observed (rule 34)
     input_mode: str = "auto"         # "auto" (what the network's checkpoint was trained on), "scan" or "accumulated"
 
     def __post_init__(self):
@@ -97,6 +103,10 @@ class MapConfig:
         if self.prediction_policy not in ("replace", "window", "accumulate"):
             raise ConfigError(None, "map.prediction_policy",
                               f"must be replace, window or accumulate, got {self.prediction_policy!r}")
+        for name in self.prediction_keep_classes:
+            if CLASS_ID.get(name, 0) == 0 or CLASS_ID[name] in GROUND_CLASSES:
+                raise ConfigError(None, "map.prediction_keep_classes",
+                                  f"{name!r} is not an obstacle class (one of building, fence, vegetation, ...)")
         if self.input_mode not in INPUT_MODES:
             raise ConfigError(None, "map.input_mode", f"must be auto, scan or accumulated, got {self.input_mode!r}")
         if self.keep_after_hits < 0 or self.keep_after_hits > 255:
@@ -133,6 +143,7 @@ class VoxelMap:
         self.observed = np.zeros(self.dims, dtype=bool)
         self.ground = np.zeros(self.dims, dtype=bool)      # observed ground returns
         self.predicted = np.zeros(self.dims, dtype=bool)
+        self.kept_predicted = np.zeros(self.dims, dtype=bool)  # of `prediction_keep_classes`
         self.streak = np.zeros(self.dims, dtype=np.uint8)  # consecutive insertions that marked each voxel
         self.hit_count = np.zeros(self.dims, dtype=np.uint8)  # returns per voxel (saturating)
         # p(obstacle) of voxels a network found likely but not sure enough for its gate (0: none):
@@ -264,16 +275,23 @@ class VoxelMap:
             keep &= ~np.isin(labels, np.asarray(c.predicted_exclude_classes))
         idx = np.argwhere(keep)
         now = np.zeros(self.dims, dtype=bool)
+        keep_now = np.zeros(self.dims, dtype=bool)   # of the classes kept until observed
         if len(idx):
             centres = grid.origin + (idx + 0.5) * grid.voxel_m
             world = transform_points(pose_matrix(*pose), centres)
-            world = world[world[:, 2] >= c.ground_z_m]
-            now.reshape(-1)[self._flat(world)] = True
+            above = world[:, 2] >= c.ground_z_m
+            now.reshape(-1)[self._flat(world[above])] = True
+            if c.prediction_keep_classes:
+                kept_cls = np.isin(labels[keep], np.asarray([CLASS_ID[n] for n in c.prediction_keep_classes]))
+                keep_now.reshape(-1)[self._flat(world[above & kept_cls])] = True
         # the voxels this insertion speaks for: a streak breaks only where it saw nothing there
         covered = self._covered(grid, pose, now)
         self.streak[covered & ~now] = 0
         self.streak[now] = np.minimum(self.streak[now].astype(np.int16) + 1, 255)
         self.predicted[covered] = self.streak[covered] >= persistence
+        if c.prediction_keep_classes:
+            self.kept_predicted |= self.predicted & keep_now
+            self.predicted |= self.kept_predicted
         return int(self.predicted.sum())
 
     def _covered(self, grid: GridSpec, pose, now: np.ndarray) -> np.ndarray:
@@ -387,6 +405,7 @@ class VoxelMap:
         ys = g.origin[1] + (np.arange(lo[1], hi[1]) + 0.5) * v
         near = (xs[:, None] - xy[0]) ** 2 + (ys[None, :] - xy[1]) ** 2 < radius_m ** 2
         self.predicted[lo[0]:hi[0], lo[1]:hi[1], :] &= ~near[:, :, None]
+        self.kept_predicted[lo[0]:hi[0], lo[1]:hi[1], :] &= ~near[:, :, None]
         self.likely[lo[0]:hi[0], lo[1]:hi[1], :] *= ~near[:, :, None]
 
     def obstacles_near(self, xyz, radius_m: float, height_m: float) -> tuple[int, int]:

@@ -195,3 +195,31 @@ def test_persistent_predictions_need_consecutive_cycles(policy):
     assert m.insert_prediction(lab, NAV_GRID, pose, persistence=2) == gone        # the streak restarts
     one = VoxelMap((-10, -10, 10, 10), MapConfig(prediction_policy=policy))
     assert one.insert_prediction(lab, NAV_GRID, pose) == 1                          # default: at once
+
+
+def test_kept_classes_stay_until_observed_and_others_follow_the_window():
+    lab = np.zeros(NAV_GRID.dims, np.uint8)
+    lab[10, 64, 3] = 13                     # building: world (2.1, 0.1, 0.6) at pose 0 -> voxel (60, 50, 3)
+    lab[10, 70, 3] = 15                     # vegetation: world (2.1, 1.3, 0.6) -> voxel (60, 56, 3)
+    empty = np.zeros_like(lab)
+    pose = (0.0, 0.0, 0.0, 0.0)
+    m = VoxelMap((-10, -10, 10, 10), MapConfig(prediction_keep_classes=("building",)))
+    assert m.insert_prediction(lab, NAV_GRID, pose, persistence=2) == 0    # persistence still applies
+    assert m.insert_prediction(lab, NAV_GRID, pose, persistence=2) == 2
+    assert m.insert_prediction(empty, NAV_GRID, pose, persistence=2) == 1  # the window dropped the bush
+    assert np.argwhere(m.predicted).tolist() == [[60, 50, 3]]
+    assert m.planner_grid()[0][60, 50, 3] == OCCUPIED
+    # a scan that sees through it wins, as over any prediction
+    m.update(_scan(np.array([[9.0, 0.1, 0.0]]), pose_matrix(-5.0, 0.0, 0.6, 0.0)))   # a ray at z = 0.6
+    assert m.observed[60, 50, 3] and m.planner_grid()[0][60, 50, 3] == FREE
+    # the robot's and the goal's columns are cleared of it too
+    k = VoxelMap((-10, -10, 10, 10), MapConfig(prediction_keep_classes=("building",)))
+    k.insert_prediction(lab, NAV_GRID, pose)
+    k.clear_predicted_near((2.1, 0.1), 0.5)
+    assert k.insert_prediction(empty, NAV_GRID, pose) == 0
+    # off (the default): the window replaces both
+    w = VoxelMap((-10, -10, 10, 10))
+    w.insert_prediction(lab, NAV_GRID, pose)
+    assert w.insert_prediction(empty, NAV_GRID, pose) == 0
+    with pytest.raises(ConfigError, match="prediction_keep_classes"):
+        MapConfig(prediction_keep_classes=("road",))
