@@ -326,6 +326,8 @@ def config_hash(config: TrialConfig, checkpoint: str | None, module: dict | None
         del trial["prediction_invalidate_within_s"]
     if not trial["map"]["prediction_keep_classes"]:   # added later (session 25), off = as before
         del trial["map"]["prediction_keep_classes"]
+    if trial["map"]["prediction_hold_cycles"] == 1:   # added later (session 25), 1 = as before
+        del trial["map"]["prediction_hold_cycles"]
     if trial["map"]["input_mode"] == "auto":
         # the input the module gets: auto is scan for every checkpoint older than it (so their
         # rows keep their keys) and the checkpoint's own mode otherwise, never the forced one's key

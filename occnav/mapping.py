@@ -42,6 +42,10 @@ local grid into the world map. The policy (`MapConfig`):
       behind occluders and the next does not reopens a gap, and the planner drives to it
       (traced on wall-pillars, rule 33); keeping every class (`accumulate`) also keeps wrong
       guesses in woods the scans never see into, and cost energy there.
+    - `prediction_hold_cycles` h (1 by default: off): a predicted voxel leaves the layer only at
+      the h-th consecutive insertion that covers it without marking it (entering still takes
+      `persistence` in a row): the other side of persistence, so that a wall part one cycle
+      leaves out does not reopen a gap for the planner at once (rule 35).
     - `predicted_exclude_classes`: classes never added as obstacles (by default the drivable
       ground classes road, parking, sidewalk, other-ground, terrain); predictions below
       `ground_z_m` are dropped too (the planner assumes flat ground).
@@ -96,6 +100,7 @@ class MapConfig:
     observed_wins: bool = True
     predicted_exclude_classes: tuple[int, ...] = GROUND_CLASSES
     prediction_keep_classes: tuple[str, ...] = ()   # class names kept until observed (rule 34)
+    prediction_hold_cycles: int = 1  # a predicted voxel leaves at the h-th covering cycle in a row without it
     input_mode: str = "auto"         # "auto" (what the network's checkpoint was trained on), "scan" or "accumulated"
 
     def __post_init__(self):
@@ -107,6 +112,8 @@ class MapConfig:
             if CLASS_ID.get(name, 0) == 0 or CLASS_ID[name] in GROUND_CLASSES:
                 raise ConfigError(None, "map.prediction_keep_classes",
                                   f"{name!r} is not an obstacle class (one of building, fence, vegetation, ...)")
+        if not 1 <= self.prediction_hold_cycles <= 255:
+            raise ConfigError(None, "map.prediction_hold_cycles", f"must be in 1..255, got {self.prediction_hold_cycles!r}")
         if self.input_mode not in INPUT_MODES:
             raise ConfigError(None, "map.input_mode", f"must be auto, scan or accumulated, got {self.input_mode!r}")
         if self.keep_after_hits < 0 or self.keep_after_hits > 255:
@@ -144,6 +151,7 @@ class VoxelMap:
         self.ground = np.zeros(self.dims, dtype=bool)      # observed ground returns
         self.predicted = np.zeros(self.dims, dtype=bool)
         self.kept_predicted = np.zeros(self.dims, dtype=bool)  # of `prediction_keep_classes`
+        self.miss_streak = np.zeros(self.dims, dtype=np.uint8)  # covering insertions in a row without a voxel
         self.streak = np.zeros(self.dims, dtype=np.uint8)  # consecutive insertions that marked each voxel
         self.hit_count = np.zeros(self.dims, dtype=np.uint8)  # returns per voxel (saturating)
         # p(obstacle) of voxels a network found likely but not sure enough for its gate (0: none):
@@ -286,9 +294,18 @@ class VoxelMap:
                 keep_now.reshape(-1)[self._flat(world[above & kept_cls])] = True
         # the voxels this insertion speaks for: a streak breaks only where it saw nothing there
         covered = self._covered(grid, pose, now)
+        hold = c.prediction_hold_cycles
+        if hold > 1:
+            missed = covered & ~now
+            self.miss_streak[now] = 0
+            self.miss_streak[missed] = np.minimum(self.miss_streak[missed].astype(np.int16) + 1, 255)
+            # in the layer, marked again or not yet missed `hold` times in a row: it stays
+            stays = self.predicted & (now | (missed & (self.miss_streak < hold)))
         self.streak[covered & ~now] = 0
         self.streak[now] = np.minimum(self.streak[now].astype(np.int16) + 1, 255)
         self.predicted[covered] = self.streak[covered] >= persistence
+        if hold > 1:
+            self.predicted |= stays
         if c.prediction_keep_classes:
             self.kept_predicted |= self.predicted & keep_now
             self.predicted |= self.kept_predicted

@@ -223,3 +223,26 @@ def test_kept_classes_stay_until_observed_and_others_follow_the_window():
     assert w.insert_prediction(empty, NAV_GRID, pose) == 0
     with pytest.raises(ConfigError, match="prediction_keep_classes"):
         MapConfig(prediction_keep_classes=("road",))
+
+
+@pytest.mark.parametrize("policy", ["window", "replace"])
+def test_held_predictions_leave_only_after_h_cycles_without_them(policy):
+    lab = np.zeros(NAV_GRID.dims, np.uint8)
+    lab[10, 64, 3] = 13                              # world (2.1, 0.1, 0.6) at pose 0
+    empty = np.zeros_like(lab)
+    pose = (0.0, 0.0, 0.0, 0.0)
+    m = VoxelMap((-10, -10, 10, 10), MapConfig(prediction_policy=policy, prediction_hold_cycles=3))
+    assert m.insert_prediction(lab, NAV_GRID, pose, persistence=2) == 0     # entering: persistence as before
+    assert m.insert_prediction(lab, NAV_GRID, pose, persistence=2) == 1
+    assert m.insert_prediction(empty, NAV_GRID, pose, persistence=2) == 1   # missed once: held
+    assert m.insert_prediction(lab, NAV_GRID, pose, persistence=2) == 1     # marked again: stays, though
+    assert m.insert_prediction(empty, NAV_GRID, pose, persistence=2) == 1   # its streak restarted
+    assert m.insert_prediction(empty, NAV_GRID, pose, persistence=2) == 1   # missed twice in a row: held
+    assert m.insert_prediction(empty, NAV_GRID, pose, persistence=2) == 0   # the third time: gone
+    assert m.insert_prediction(lab, NAV_GRID, pose, persistence=2) == 0     # and it must enter anew
+    # 1 (the default) is the layer as before: gone at the first miss
+    d = VoxelMap((-10, -10, 10, 10), MapConfig(prediction_policy=policy))
+    d.insert_prediction(lab, NAV_GRID, pose)
+    assert d.insert_prediction(empty, NAV_GRID, pose) == 0
+    with pytest.raises(ConfigError, match="prediction_hold_cycles"):
+        MapConfig(prediction_hold_cycles=0)
