@@ -41,11 +41,13 @@ local grid into the world map. The policy (`MapConfig`):
       until the scans observe them, whatever the policy. Why: a wall that one cycle completes
       behind occluders and the next does not reopens a gap, and the planner drives to it
       (traced on wall-pillars, rule 33); keeping every class (`accumulate`) also keeps wrong
-      guesses in woods the scans never see into, and cost energy there.
+      guesses in woods the scans never see into, and cost energy there. Screened as
+      `[building, fence]` (rule 34): no better than the window; off.
     - `prediction_hold_cycles` h (1 by default: off): a predicted voxel leaves the layer only at
       the h-th consecutive insertion that covers it without marking it (entering still takes
       `persistence` in a row): the other side of persistence, so that a wall part one cycle
-      leaves out does not reopen a gap for the planner at once (rule 35).
+      leaves out does not reopen a gap for the planner at once. Screened at h = 4 (rule 35): no
+      better than the window; off.
     - `predicted_exclude_classes`: classes never added as obstacles (by default the drivable
       ground classes road, parking, sidewalk, other-ground, terrain); predictions below
       `ground_z_m` are dropped too (the planner assumes flat ground).
