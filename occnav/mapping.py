@@ -285,14 +285,15 @@ class VoxelMap:
             keep &= ~np.isin(labels, np.asarray(c.predicted_exclude_classes))
         idx = np.argwhere(keep)
         now = np.zeros(self.dims, dtype=bool)
-        keep_now = np.zeros(self.dims, dtype=bool)   # of the classes kept until observed
+        # of the classes kept until observed; None when none are (the default: no work per cycle)
+        keep_now = np.zeros(self.dims, dtype=bool) if c.prediction_keep_classes else None
         if len(idx):
             centres = grid.origin + (idx + 0.5) * grid.voxel_m
             world = transform_points(pose_matrix(*pose), centres)
             above = world[:, 2] >= c.ground_z_m
             now.reshape(-1)[self._flat(world[above])] = True
-            if c.prediction_keep_classes:
-                kept_cls = np.isin(labels[keep], np.asarray([CLASS_ID[n] for n in c.prediction_keep_classes]))
+            if keep_now is not None:
+                kept_cls = np.isin(labels[keep], [CLASS_ID[n] for n in c.prediction_keep_classes])
                 keep_now.reshape(-1)[self._flat(world[above & kept_cls])] = True
         # the voxels this insertion speaks for: a streak breaks only where it saw nothing there
         covered = self._covered(grid, pose, now)
@@ -308,7 +309,7 @@ class VoxelMap:
         self.predicted[covered] = self.streak[covered] >= persistence
         if hold > 1:
             self.predicted |= stays
-        if c.prediction_keep_classes:
+        if keep_now is not None:
             self.kept_predicted |= self.predicted & keep_now
             self.predicted |= self.kept_predicted
         return int(self.predicted.sum())
